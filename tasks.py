@@ -1,0 +1,87 @@
+#!/usr/bin/env python3
+"""The kit's two quick-start commands, with nothing needed but Python >= 3.11.
+
+    python3 tasks.py figures   # regenerate every figure into figures/
+    python3 tasks.py test      # unit tests + strict nbval over notebooks/
+
+Each creates a virtual environment in ``.venv`` when it is missing (override
+with ``ACTIONKIT_VENV``), installs the kit into it in editable mode with its
+test extra, and reinstalls only when ``pyproject.toml`` changes. Arguments after
+the command go to ``actionkit figures`` or to pytest. ``python3 tasks.py bench``
+runs the benchmarks under ``benchmarks/``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import subprocess
+import sys
+import venv
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent
+VENV = Path(os.environ.get("ACTIONKIT_VENV", ROOT / ".venv"))
+EXTRAS = "test"
+
+
+def _venv_python() -> Path:
+    sub = ("Scripts", "python.exe") if os.name == "nt" else ("bin", "python")
+    return VENV.joinpath(*sub)
+
+
+def _run(cmd, **kwargs) -> int:
+    print("+", " ".join(str(c) for c in cmd), flush=True)
+    return subprocess.call([str(c) for c in cmd], **kwargs)
+
+
+def ensure_env() -> Path:
+    """Create or update the virtual environment; return its python."""
+    if sys.version_info < (3, 11):
+        sys.exit(f"actionkit needs Python >= 3.11, this is {sys.version.split()[0]}")
+    py = _venv_python()
+    stamp = VENV / ".actionkit-installed"
+    want = hashlib.sha256((ROOT / "pyproject.toml").read_bytes() + EXTRAS.encode()).hexdigest()
+    if py.exists() and stamp.exists() and stamp.read_text().strip() == want:
+        return py
+    if not py.exists():
+        print(f"creating a virtual environment in {VENV}", flush=True)
+        try:
+            venv.create(VENV, with_pip=True, clear=VENV.exists())
+        except Exception as err:  # e.g. Debian without python3-venv
+            sys.exit(f"could not create {VENV} ({err}); on Debian/Ubuntu: apt install python3-venv")
+    quiet = ["-q"] if os.environ.get("CI") else []
+    if _run([py, "-m", "pip", "install", *quiet, "--upgrade", "pip"]) != 0:
+        sys.exit("pip upgrade failed")
+    if _run([py, "-m", "pip", "install", *quiet, "-e", f"{ROOT}[{EXTRAS}]"]) != 0:
+        sys.exit("installing actionkit failed")
+    stamp.write_text(want + "\n")
+    return py
+
+
+def main(argv: list[str]) -> int:
+    if not argv or argv[0] not in ("figures", "test", "bench", "env"):
+        print(__doc__)
+        return 2
+    command, rest = argv[0], argv[1:]
+    py = ensure_env()
+    if command == "env":
+        print(py)
+        return 0
+    if command == "figures":
+        return _run([py, "-m", "actionkit", "figures", *rest], cwd=ROOT)
+    if command == "bench":
+        status = 0
+        for script in sorted((ROOT / "benchmarks").glob("bench_*.py")):
+            status |= _run([py, script, *rest], cwd=ROOT)
+        return status
+    return _run(
+        [py, "-m", "pytest", "tests", "notebooks", "--nbval", "--nbval-current-env",
+         "--nbval-sanitize-with", "notebooks/sanitize.cfg", "--nbval-cell-timeout", "900",
+         *rest],
+        cwd=ROOT,
+    )  # fmt: skip
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
