@@ -1,0 +1,15 @@
+"""Shared test set-up: small random models, strict JAX settings."""
+
+import jax
+import pytest
+
+# implicit rank broadcasting hides shape bugs; the library must not rely on it
+jax.config.update("jax_numpy_rank_promotion", "raise")
+
+
+@pytest.fixture(scope="session")
+def toy_model():
+    """A small random-but-valid SMPL-format model (300 vertices, 10 betas)."""
+    from actionkit.toy_model import random_model
+
+    return random_model(jax.random.key(0), num_vertices=300, num_betas=10)

@@ -1,0 +1,140 @@
+"""Rotation conversions: exact values, round trips, gradients at zero."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+from scipy.spatial.transform import Rotation
+
+from actionkit import rotations as rot
+
+finite = st.floats(-4.0, 4.0, allow_nan=False, width=32)
+rotvecs = arrays(np.float32, (5, 3), elements=finite)
+settings.register_profile("kit", max_examples=40, deadline=None)
+settings.load_profile("kit")
+
+
+def _is_rotation(m, atol=1e-5):
+    m = np.asarray(m, np.float64)
+    eye = np.broadcast_to(np.eye(3), m.shape)
+    np.testing.assert_allclose(m @ np.swapaxes(m, -1, -2), eye, atol=atol)
+    np.testing.assert_allclose(np.linalg.det(m), 1.0, atol=atol)
+
+
+@given(rotvecs)
+def test_axis_angle_matches_scipy_and_is_orthonormal(w):
+    m = rot.axis_angle_to_matrix(w)
+    _is_rotation(m)
+    np.testing.assert_allclose(m, Rotation.from_rotvec(w.astype(np.float64)).as_matrix(), atol=2e-6)
+
+
+def test_exact_values():
+    m = rot.axis_angle_to_matrix(jnp.array([[0.0, 0.0, 0.0], [0.0, 0.0, np.pi / 2]]))
+    np.testing.assert_array_equal(m[0], np.eye(3))
+    np.testing.assert_allclose(m[1], [[0, -1, 0], [1, 0, 0], [0, 0, 1]], atol=2.5e-7)  # 2 ulp of 1.0
+    # half-turn about x
+    np.testing.assert_allclose(
+        rot.axis_angle_to_matrix(jnp.array([np.pi, 0.0, 0.0])), np.diag([1.0, -1.0, -1.0]), atol=1e-6
+    )
+
+
+@given(rotvecs)
+def test_axis_angle_round_trip(w):
+    # wrap into angle <= pi so the round trip is unique
+    ref = Rotation.from_rotvec(w.astype(np.float64)).as_rotvec().astype(np.float32)
+    back = rot.matrix_to_axis_angle(rot.axis_angle_to_matrix(ref))
+    same = np.allclose(back, ref, atol=1e-4)
+    near_pi = np.abs(np.linalg.norm(ref, axis=-1) - np.pi) < 1e-3  # w and -w coincide
+    assert np.all(same | near_pi[:, None]), (ref, back)
+    _is_rotation(rot.axis_angle_to_matrix(back))
+
+
+@given(arrays(np.float32, (4, 6), elements=finite))
+def test_6d_maps_to_rotation_and_round_trips(d6):
+    a1, a2 = d6[:, :3], d6[:, 3:]
+    cross = np.linalg.norm(np.cross(a1, a2), axis=-1)
+    d6 = d6[(cross > 1e-2) & (np.linalg.norm(a1, axis=-1) > 1e-2)]
+    if len(d6) == 0:
+        return
+    m = rot.rotation_6d_to_matrix(d6)
+    _is_rotation(m)
+    # the first row keeps a1's direction: 6D = first two rows
+    a1n = d6[:, :3] / np.linalg.norm(d6[:, :3], axis=-1, keepdims=True)
+    np.testing.assert_allclose(m[:, 0, :], a1n, atol=1e-5)
+    np.testing.assert_allclose(rot.rotation_6d_to_matrix(rot.matrix_to_rotation_6d(m)), m, atol=1e-5)
+
+
+def test_6d_keeps_first_two_rows():
+    m = rot.axis_angle_to_matrix(jnp.array([0.3, -0.5, 0.9]))
+    np.testing.assert_array_equal(rot.matrix_to_rotation_6d(m), np.asarray(m)[:2].reshape(6))
+
+
+@given(rotvecs)
+def test_quaternion_round_trip(w):
+    m = rot.axis_angle_to_matrix(w)
+    q = rot.matrix_to_quaternion(m)
+    assert np.all(np.asarray(q)[:, 0] >= 0)
+    np.testing.assert_allclose(np.linalg.norm(q, axis=-1), 1.0, atol=1e-6)
+    np.testing.assert_allclose(rot.quaternion_to_matrix(q), m, atol=1e-5)
+    scipy_q = Rotation.from_matrix(np.asarray(m, np.float64)).as_quat(scalar_first=True)
+    scipy_q *= np.sign(scipy_q[:, :1] + 1e-12)
+    np.testing.assert_allclose(q, scipy_q, atol=1e-5)
+
+
+def test_gradient_at_zero_is_exact():
+    # dR/dw_k at w = 0 is skew(e_k), and no NaN anywhere in the chain
+    jac = jax.jacfwd(rot.axis_angle_to_matrix)(jnp.zeros(3))  # [3, 3, 3(k)]
+    for k in range(3):
+        np.testing.assert_array_equal(jac[..., k], rot.skew(jnp.eye(3)[k]))
+    jac_rev = jax.jacrev(rot.axis_angle_to_matrix)(jnp.zeros(3))
+    np.testing.assert_array_equal(jac_rev, jac)
+    g = jax.grad(lambda w: rot.matrix_to_axis_angle(rot.axis_angle_to_matrix(w)).sum())(jnp.zeros(3))
+    np.testing.assert_allclose(g, np.ones(3), atol=1e-6)
+
+
+@pytest.mark.parametrize("angle", [0.0, 1e-7, 1e-4, 9.9e-3, 1e-2, 1.01e-2, 0.3, 3.0])
+def test_gradient_matches_finite_differences(angle):
+    # in float64, across the small-angle switch, so the two branches join smoothly
+    with jax.enable_x64(True):
+        axis = np.array([0.48, -0.6, 0.64])
+        w = jnp.asarray(angle * axis, jnp.float64)
+        f = lambda w: rot.axis_angle_to_matrix(w)  # noqa: E731
+        jac = np.asarray(jax.jacfwd(f)(w))
+        eps = 1e-6
+        fd = np.stack(
+            [(np.asarray(f(w + eps * e)) - np.asarray(f(w - eps * e))) / (2 * eps) for e in np.eye(3)],
+            axis=-1,
+        )
+        np.testing.assert_allclose(jac, fd, atol=1e-8)
+        if angle > 0:
+            jac_inv = np.asarray(jax.jacfwd(rot.matrix_to_axis_angle)(f(w)))
+            # d(log)/dR composed with d(exp)/dw is the identity on rotation vectors
+            np.testing.assert_allclose(np.einsum("iab,abj->ij", jac_inv, jac), np.eye(3), atol=1e-6)
+
+
+def test_float32_gradients_finite_near_zero():
+    for scale in [0.0, 1e-30, 1e-12, 1e-6, 1e-3]:
+        w = jnp.full((3,), scale, jnp.float32)
+        for fn in (rot.axis_angle_to_matrix, lambda w: rot.matrix_to_axis_angle(rot.axis_angle_to_matrix(w))):
+            assert np.all(np.isfinite(jax.jacrev(fn)(w)))
+
+
+def test_leading_batch_dims():
+    w = jax.random.normal(jax.random.key(1), (2, 3, 4, 3))
+    assert rot.axis_angle_to_matrix(w).shape == (2, 3, 4, 3, 3)
+    assert rot.matrix_to_axis_angle(rot.axis_angle_to_matrix(w)).shape == (2, 3, 4, 3)
+    assert rot.rotation_6d_to_matrix(jnp.broadcast_to(jnp.arange(6.0), (2, 3, 6))).shape == (2, 3, 3, 3)
+
+
+def test_bad_input_errors():
+    with pytest.raises(ValueError, match=r"rotvec: expected shape \[\.\.\., 3\], got \(4, 2\)"):
+        rot.axis_angle_to_matrix(jnp.zeros((4, 2)))
+    with pytest.raises(TypeError, match="rotvec: expected a floating-point array, got dtype int32"):
+        rot.axis_angle_to_matrix(jnp.zeros((4, 3), jnp.int32))
+    with pytest.raises(ValueError, match=r"d6: expected shape \[\.\.\., 6\]"):
+        rot.rotation_6d_to_matrix(jnp.zeros((3, 3)))
+    with pytest.raises(ValueError, match=r"matrix: expected shape \[\.\.\., 3, 3\], got \(3,\)"):
+        rot.matrix_to_axis_angle(jnp.zeros(3))
