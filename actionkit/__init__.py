@@ -19,6 +19,8 @@ _EXPORTS = {
     "forward_kinematics": "kinematics",
     "load_model": "smpl_io",
     "save_model": "smpl_io",
+    "read_model_arrays": "smpl_io",
+    "SMPLUnpicklingError": "smpl_io",
     "random_model": "toy_model",
     "SMPL_JOINT_NAMES": "skeleton",
     "SMPL_PARENTS": "skeleton",
