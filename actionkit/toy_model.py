@@ -13,7 +13,24 @@ import jax.numpy as jnp
 import numpy as np
 
 from .body_model import SMPLModel
-from .skeleton import NUM_JOINTS, NUM_POSE_FEATURES, SMPL_PARENTS
+from .skeleton import NUM_JOINTS, NUM_POSE_FEATURES, SMPL_JOINT_NAMES, SMPL_PARENTS
+
+
+def _bone_direction(name: str) -> np.ndarray:
+    """Rough rest direction of the bone ending at joint ``name`` (SMPL: +x is the
+    body's left, +y up, +z forward), so the toy skeleton reads as a person."""
+    side = 1.0 if name.startswith("left") else -1.0 if name.startswith("right") else 0.0
+    if name.endswith("hip"):
+        return np.array([side, -0.6, 0.0])
+    if name.endswith(("knee", "ankle")):
+        return np.array([0.0, -1.0, 0.0])
+    if name.endswith("foot"):
+        return np.array([0.0, -0.3, 1.0])
+    if name.endswith("collar"):
+        return np.array([side, 0.6, 0.0])
+    if side:  # shoulder, elbow, wrist, hand: arms out in a T
+        return np.array([side, 0.0, 0.0])
+    return np.array([0.0, 1.0, 0.0])  # spine, neck, head
 
 
 def random_model(
@@ -42,22 +59,24 @@ def random_model(
         )
     if num_betas < 1:
         raise ValueError(f"num_betas: expected at least 1, got {num_betas}")
-    keys = jax.random.split(key, 8)
+    keys = jax.random.split(key, 9)
     rng = lambda i, shape: np.array(jax.random.normal(keys[i], shape), np.float64)  # noqa: E731
     uni = lambda i, shape: np.array(jax.random.uniform(keys[i], shape), np.float64)  # noqa: E731
 
-    # skeleton: each joint a random ~15 cm step from its parent
-    steps = rng(0, (NUM_JOINTS, 3))
-    steps *= 0.15 / np.linalg.norm(steps, axis=1, keepdims=True)
+    # skeleton: a T-pose stick figure with jittered bone directions and lengths
+    steps = np.array([_bone_direction(name) for name in SMPL_JOINT_NAMES])
+    steps = steps + 0.25 * rng(0, (NUM_JOINTS, 3))
+    lengths = 0.08 + 0.12 * uni(1, (NUM_JOINTS, 1))
+    steps *= lengths / np.maximum(np.linalg.norm(steps, axis=1, keepdims=True), 1e-9)
     joints = np.zeros((NUM_JOINTS, 3))
     for j in range(1, NUM_JOINTS):
         joints[j] = joints[SMPL_PARENTS[j]] + steps[j]
 
     # vertices: a point along a random bone, plus ~3 cm of scatter
-    bone = (uni(1, (num_vertices,)) * (NUM_JOINTS - 1)).astype(int) + 1
-    t = uni(2, (num_vertices, 1))
+    bone = (uni(2, (num_vertices,)) * (NUM_JOINTS - 1)).astype(int) + 1
+    t = uni(3, (num_vertices, 1))
     parent_idx = np.array(SMPL_PARENTS)[bone]
-    verts = (1 - t) * joints[parent_idx] + t * joints[bone] + 0.03 * rng(3, (num_vertices, 3))
+    verts = (1 - t) * joints[parent_idx] + t * joints[bone] + 0.03 * rng(4, (num_vertices, 3))
 
     dist = np.linalg.norm(verts[:, None, :] - joints[None], axis=-1)  # [V, J]
     weights = np.zeros((num_vertices, NUM_JOINTS))
@@ -67,19 +86,19 @@ def random_model(
 
     regressor = np.zeros((NUM_JOINTS, num_vertices))
     support = np.argsort(dist, axis=0)[:regressor_support].T  # [J, K]
-    r = uni(4, (NUM_JOINTS, regressor_support)) + 0.1
+    r = uni(5, (NUM_JOINTS, regressor_support)) + 0.1
     np.put_along_axis(regressor, support, r / r.sum(1, keepdims=True), axis=1)
 
     # a triangle strip over a random vertex order: valid indices, no degenerate faces
-    order = np.asarray(jax.random.permutation(keys[5], num_vertices))
+    order = np.asarray(jax.random.permutation(keys[6], num_vertices))
     faces = np.stack([order[:-2], order[1:-1], order[2:]], axis=1)
 
     parents = np.array([2**32 - 1] + list(SMPL_PARENTS[1:]))
     return SMPLModel.from_arrays(
         {
             "v_template": verts,
-            "shapedirs": 0.01 * rng(6, (num_vertices, 3, num_betas)),
-            "posedirs": 0.002 * rng(7, (num_vertices, 3, NUM_POSE_FEATURES)),
+            "shapedirs": 0.01 * rng(7, (num_vertices, 3, num_betas)),
+            "posedirs": 0.002 * rng(8, (num_vertices, 3, NUM_POSE_FEATURES)),
             "J_regressor": regressor,
             "weights": weights,
             "kintree_table": np.stack([parents, np.arange(NUM_JOINTS)]),

@@ -1,0 +1,94 @@
+"""The ``actionkit`` command line.
+
+    actionkit figures [--list] [--only ID ...] [--force] [--out DIR] [--cache DIR]
+
+Each subcommand is a pair of functions in :data:`COMMANDS`: one adds its
+arguments to an argparse sub-parser, one runs it and returns the exit status.
+Heavy modules are imported inside the run functions so ``--help`` stays fast.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable
+
+
+def _figures_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--list", action="store_true", help="list the figure ids and titles, draw nothing"
+    )
+    p.add_argument("--only", nargs="+", metavar="ID", help="draw only these figures")
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="recompute cached results (trained models, metrics) instead of reusing them",
+    )
+    p.add_argument(
+        "--out",
+        default="figures",
+        metavar="DIR",
+        help="output folder for the PNGs and MANIFEST.json (default: figures)",
+    )
+    p.add_argument(
+        "--cache",
+        default=None,
+        metavar="DIR",
+        help="cache folder (default: $ACTIONKIT_CACHE or .cache/actionkit)",
+    )
+    p.add_argument("--no-progress", dest="progress", action="store_false", help="no progress bar")
+
+
+def _figures_run(args: argparse.Namespace) -> int:
+    from .figures import FigureError, UnknownFigureError, all_figures, make_figures
+
+    if args.list:
+        specs = all_figures()
+        width = max((len(s.id) for s in specs), default=0)
+        for s in specs:
+            print(f"{s.id:<{width}}  {s.title}".rstrip())
+        return 0
+    try:
+        manifest = make_figures(
+            out_dir=args.out,
+            only=args.only,
+            force=args.force,
+            cache_dir=args.cache,
+            progress=args.progress,
+        )
+    except UnknownFigureError as err:
+        print(f"actionkit figures: {err}", file=sys.stderr)
+        return 2
+    except FigureError as err:  # the runner already printed each traceback
+        print(f"actionkit figures: {err}; their previous PNGs are kept", file=sys.stderr)
+        return 1
+    n = len(set(args.only)) if args.only else len(all_figures())
+    print(f"wrote {n} figure(s) and {len(manifest['figures'])}-entry MANIFEST.json to {args.out}")
+    return 0
+
+
+# name -> (help, add arguments, run); future subcommands (build-body, ...) go here
+COMMANDS: dict[str, tuple[str, Callable, Callable[[argparse.Namespace], int]]] = {
+    "figures": ("draw the registered figures into a folder", _figures_args, _figures_run),
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="actionkit", description="The actionkit teaching kit.")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name, (help_text, add_args, _) in COMMANDS.items():
+        add_args(sub.add_parser(name, help=help_text, description=help_text))
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run ``actionkit ARGV``; return the exit status (2 for usage errors)."""
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exit:  # --help or a usage error: return, don't exit, for callers
+        return exit.code if isinstance(exit.code, int) else (0 if exit.code is None else 2)
+    if args.command is None:
+        parser.print_help(sys.stderr)
+        return 2
+    return COMMANDS[args.command][2](args)

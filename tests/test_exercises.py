@@ -1,0 +1,47 @@
+"""The exercise checks accept right answers and name the usual mistakes."""
+
+import jax.numpy as jnp
+import numpy as np
+
+from actionkit import exercises
+from actionkit.body_model import pose_features
+
+
+def test_pose_feature_check():
+    assert exercises.check_pose_features(pose_features).ok
+    eye = jnp.eye(3)
+
+    def with_root(r):
+        return (r - jnp.broadcast_to(eye, r.shape)).reshape(r.shape[:-3] + (-1,))
+
+    def no_identity(r):
+        return r[..., 1:, :, :].reshape(r.shape[:-3] + (-1,))
+
+    def column_major(r):
+        rel = r[..., 1:, :, :] - jnp.broadcast_to(eye, r[..., 1:, :, :].shape)
+        return jnp.swapaxes(rel, -1, -2).reshape(r.shape[:-3] + (-1,))
+
+    def broken(r):
+        raise RuntimeError("todo")
+
+    cases = {with_root: "216", no_identity: "identity", column_major: "column by column", broken: "raised"}
+    for fn, words in cases.items():
+        verdict = exercises.check_pose_features(fn)
+        assert not verdict.ok and words in verdict.message, verdict
+
+
+def test_rest_offsets_check():
+    def right(j, parents):
+        p = np.array(parents)
+        return np.asarray(j) - np.where(p[:, None] >= 0, np.asarray(j)[np.maximum(p, 0)], 0)
+
+    assert exercises.check_rest_offsets(right).ok
+    assert "root" in exercises.check_rest_offsets(lambda j, p: right(j, p) * np.r_[0, np.ones(23)][:, None]).message
+    assert "sign" in exercises.check_rest_offsets(lambda j, p: -right(j, p)).message
+
+
+def test_number_check():
+    assert exercises.check_number(459, 9 * 51, "459: 9 x 51").ok
+    v = exercises.check_number(468, 9 * 51, "459: 9 x 51")
+    assert not v.ok and str(v).startswith("not yet")
+    assert not exercises.check_number("many", 3, "x").ok
