@@ -138,3 +138,15 @@ def test_bad_input_errors():
         rot.rotation_6d_to_matrix(jnp.zeros((3, 3)))
     with pytest.raises(ValueError, match=r"matrix: expected shape \[\.\.\., 3, 3\], got \(3,\)"):
         rot.matrix_to_axis_angle(jnp.zeros(3))
+
+
+def test_rodrigues_figure_data():
+    # what the rodrigues_gradients figure shows: the textbook gradient is NaN at
+    # the rest pose, the kit's stays within float32 rounding everywhere
+    from actionkit.figures.rotation_figs import rodrigues_gradient_errors
+
+    errors = rodrigues_gradient_errors(np.array([0.0, 1e-6, 1e-4, 1e-2, 1.0, 3.0]))
+    textbook, epsilon, kit = errors.values()
+    assert np.isnan(textbook[0]) and np.all(np.isfinite(textbook[1:]))
+    assert np.all(kit < 2 * np.finfo(np.float32).eps)
+    assert epsilon[2] > 100 * kit[2]  # 1 - cos(t) cancels in float32 near 1e-4

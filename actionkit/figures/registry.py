@@ -27,6 +27,7 @@ if TYPE_CHECKING:  # annotations only: keep `import actionkit.figures` light
 # Modules that register figures, imported by all_figures(); new figure modules append here.
 FIGURE_MODULES: list[str] = [
     "actionkit.figures.skeleton_figs",
+    "actionkit.figures.rotation_figs",
 ]
 
 DEFAULT_DPI = 150
