@@ -156,18 +156,23 @@ def matrix_to_axis_angle(matrix):
 
 
 def rotation_6d_to_matrix(d6):
-    """6D representation (first two rows) to rotation matrix by Gram-Schmidt.
+    """6D representation (first two rows) to rotation matrix, by Gram-Schmidt.
 
     Row 1 is ``a1 / |a1|``; row 2 is ``a2`` minus its component along row 1,
     normalised; row 3 is their cross product. Any 6-vector whose two halves are
     not parallel maps to a valid rotation. ``[..., 6] -> [..., 3, 3]``.
+
+    Row 2 is computed as ``n x b1`` with ``n = normalise(b1 x a2)``, which is
+    the same vector (``(b1 x a2) x b1 = a2 - (b1 . a2) b1``) but stays
+    orthogonal to row 1 to float rounding even when ``a1`` and ``a2`` are
+    nearly parallel, where the subtraction loses digits.
     """
     d6 = _check_last(d6, "d6", (6,))
     a1, a2 = d6[..., :3], d6[..., 3:]
     b1 = a1 / jnp.linalg.norm(a1, axis=-1, keepdims=True)
-    a2 = a2 - jnp.sum(b1 * a2, axis=-1, keepdims=True) * b1
-    b2 = a2 / jnp.linalg.norm(a2, axis=-1, keepdims=True)
-    b3 = jnp.cross(b1, b2)
+    n = jnp.cross(b1, a2)
+    b3 = n / jnp.linalg.norm(n, axis=-1, keepdims=True)
+    b2 = jnp.cross(b3, b1)
     return jnp.stack([b1, b2, b3], axis=-2)
 
 

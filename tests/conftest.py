@@ -2,9 +2,15 @@
 
 import jax
 import pytest
+from hypothesis import settings
 
 # implicit rank broadcasting hides shape bugs; the library must not rely on it
 jax.config.update("jax_numpy_rank_promotion", "raise")
+
+# derandomized: the same examples on every run, so CI cannot turn red by chance
+# (the database is off too: a clean clone must behave like this tree)
+settings.register_profile("kit", max_examples=40, deadline=None, derandomize=True, database=None)
+settings.load_profile("kit")
 
 
 @pytest.fixture(scope="session")

@@ -4,7 +4,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 from scipy.spatial.transform import Rotation
@@ -13,8 +13,6 @@ from actionkit import rotations as rot
 
 finite = st.floats(-4.0, 4.0, allow_nan=False, width=32)
 rotvecs = arrays(np.float32, (5, 3), elements=finite)
-settings.register_profile("kit", max_examples=40, deadline=None)
-settings.load_profile("kit")
 
 
 def _is_rotation(m, atol=1e-5):
@@ -53,10 +51,12 @@ def test_axis_angle_round_trip(w):
 
 
 @given(arrays(np.float32, (4, 6), elements=finite))
+@example(np.array([[-3.0, 0.015625, 0.015625, -1.0, 0.015625, 0.015625]] * 4, np.float32))  # near-parallel halves
 def test_6d_maps_to_rotation_and_round_trips(d6):
     a1, a2 = d6[:, :3], d6[:, 3:]
-    cross = np.linalg.norm(np.cross(a1, a2), axis=-1)
-    d6 = d6[(cross > 1e-2) & (np.linalg.norm(a1, axis=-1) > 1e-2)]
+    norms = np.linalg.norm(a1, axis=-1) * np.linalg.norm(a2, axis=-1)
+    sin_angle = np.linalg.norm(np.cross(a1, a2), axis=-1) / np.maximum(norms, 1e-30)
+    d6 = d6[(sin_angle > 1e-3) & (norms > 1e-4)]  # halves far enough from parallel
     if len(d6) == 0:
         return
     m = rot.rotation_6d_to_matrix(d6)
