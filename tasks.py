@@ -37,7 +37,7 @@ def _run(cmd, **kwargs) -> int:
 
 def ensure_env() -> Path:
     """Create or update the virtual environment; return its python."""
-    if sys.version_info < (3, 11):
+    if sys.version_info < (3, 11):  # noqa: UP036 - this script may run on any python3
         sys.exit(f"actionkit needs Python >= 3.11, this is {sys.version.split()[0]}")
     py = _venv_python()
     stamp = VENV / ".actionkit-installed"

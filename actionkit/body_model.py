@@ -87,7 +87,7 @@ class SMPLModel:
         return self.v_template.dtype
 
     @classmethod
-    def from_arrays(cls, arrays, dtype=jnp.float32) -> "SMPLModel":
+    def from_arrays(cls, arrays, dtype=jnp.float32) -> SMPLModel:
         """Build a model from arrays in the SMPL file layout (see ``MODEL_KEYS``).
 
         ``arrays`` maps key to array; ``J_regressor`` may be scipy-sparse. Extra

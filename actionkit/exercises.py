@@ -75,7 +75,9 @@ def check_rest_offsets(fn) -> Verdict:
 
     joints = jax.random.normal(jax.random.key(1), (24, 3))
     parents = np.array(SMPL_PARENTS)
-    want = np.asarray(joints) - np.where(parents[:, None] >= 0, np.asarray(joints)[np.maximum(parents, 0)], 0)
+    want = np.asarray(joints) - np.where(
+        parents[:, None] >= 0, np.asarray(joints)[np.maximum(parents, 0)], 0
+    )
     try:
         got = np.asarray(fn(joints, SMPL_PARENTS))
     except Exception as err:
@@ -85,7 +87,9 @@ def check_rest_offsets(fn) -> Verdict:
     if np.allclose(got, want, atol=1e-5):
         return Verdict(True, "each joint relative to its parent; the root keeps its position")
     if np.allclose(got[1:], want[1:], atol=1e-5):
-        return Verdict(False, "the children are right; the root has no parent and keeps its own position")
+        return Verdict(
+            False, "the children are right; the root has no parent and keeps its own position"
+        )
     if np.allclose(got, -want, atol=1e-5):
         return Verdict(False, "the sign is flipped: offset = joint - parent")
     return Verdict(False, "offsets differ; joint j's offset is J[j] - J[parents[j]]")

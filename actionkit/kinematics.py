@@ -22,9 +22,7 @@ def make_transform(rotation, translation):
     rotation = jnp.asarray(rotation)
     translation = jnp.asarray(translation)
     top = jnp.concatenate([rotation, translation[..., :, None]], axis=-1)  # [..., 3, 4]
-    bottom = jnp.broadcast_to(
-        jnp.array([0, 0, 0, 1], dtype=top.dtype), top.shape[:-2] + (1, 4)
-    )
+    bottom = jnp.broadcast_to(jnp.array([0, 0, 0, 1], dtype=top.dtype), top.shape[:-2] + (1, 4))
     return jnp.concatenate([top, bottom], axis=-2)
 
 

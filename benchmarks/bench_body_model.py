@@ -80,6 +80,32 @@ def numpy_forward(arrays, parents, pose, betas):
     return np.einsum("nvab,nvb->nva", blended[..., :3], v_posed) + blended[..., 3]
 
 
+def measure(model, arrays, forward, forward_grad, batch: int) -> dict[str, float]:
+    """Seconds per call at one batch size: compile, forward, forward+grad, NumPy."""
+    key = jax.random.key(batch)
+    pose = 0.5 * jax.random.normal(key, (batch, 72), jnp.float32)
+    betas = jax.random.normal(jax.random.fold_in(key, 1), (batch, model.num_betas), jnp.float32)
+    pose_np, betas_np = np.asarray(pose), np.asarray(betas)
+    parents = np.array(model.parents)
+    row = {}
+
+    t0 = time.perf_counter()
+    forward(model, pose, betas).block_until_ready()
+    row["compile_fwd"] = time.perf_counter() - t0
+    row["fwd"] = best_time(lambda: forward(model, pose, betas).block_until_ready())
+
+    t0 = time.perf_counter()
+    jax.block_until_ready(forward_grad(model, pose, betas))
+    row["compile_grad"] = time.perf_counter() - t0
+    row["grad"] = best_time(lambda: jax.block_until_ready(forward_grad(model, pose, betas)))
+
+    # the two implementations must agree before their speeds mean anything
+    ref = numpy_forward(arrays, parents, pose_np, betas_np)
+    np.testing.assert_allclose(ref, forward(model, pose, betas), atol=1e-4)
+    row["numpy"] = best_time(lambda: numpy_forward(arrays, parents, pose_np, betas_np), max_reps=20)
+    return row
+
+
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--vertices", type=int, default=6890)
@@ -92,7 +118,6 @@ def main(argv=None) -> None:
     arrays = {k: np.asarray(v, np.float32) for k, v in model.to_arrays().items() if k != "f"}
     arrays["shapedirs_2d"] = arrays["shapedirs"].reshape(-1, args.betas)
     arrays["posedirs_2d"] = arrays["posedirs"].reshape(-1, 207)
-    parents = np.array(model.parents)
 
     forward = jax.jit(lambda m, p, b: smpl_forward(m, p, b).vertices)
 
@@ -108,35 +133,19 @@ def main(argv=None) -> None:
     print(f"model: V = {args.vertices}, S = {args.betas}; {flop / 1e6:.1f} MFLOP per body\n")
     head = (
         f"{'batch':>6} {'compile s':>9} {'fwd bodies/s':>13} {'roofline':>8} "
-        f"{'numpy bodies/s':>15} {'jax/numpy':>9} {'fwd+grad compile s':>18} {'fwd+grad bodies/s':>17}"
+        f"{'numpy bodies/s':>15} {'jax/numpy':>9} {'fwd+grad compile s':>18} "
+        f"{'fwd+grad bodies/s':>17}"
     )
     print(head)
     print("-" * len(head))
     for batch in args.batches:
-        key = jax.random.key(batch)
-        pose = 0.5 * jax.random.normal(key, (batch, 72), jnp.float32)
-        betas = jax.random.normal(jax.random.fold_in(key, 1), (batch, args.betas), jnp.float32)
-
-        t0 = time.perf_counter()
-        forward(model, pose, betas).block_until_ready()
-        compile_fwd = time.perf_counter() - t0
-        t_fwd = best_time(lambda: forward(model, pose, betas).block_until_ready())
-
-        t0 = time.perf_counter()
-        jax.block_until_ready(forward_grad(model, pose, betas))
-        compile_grad = time.perf_counter() - t0
-        t_grad = best_time(lambda: jax.block_until_ready(forward_grad(model, pose, betas)))
-
-        pose_np, betas_np = np.asarray(pose), np.asarray(betas)
-        ref = numpy_forward(arrays, parents, pose_np, betas_np)
-        # the two implementations must agree before their speeds mean anything
-        np.testing.assert_allclose(ref, forward(model, pose, betas), atol=1e-4)
-        t_np = best_time(lambda: numpy_forward(arrays, parents, pose_np, betas_np), max_reps=20)
-
-        fwd_rate = batch / t_fwd
+        row = measure(model, arrays, forward, forward_grad, batch)
+        fwd_rate = batch / row["fwd"]
         print(
-            f"{batch:>6} {compile_fwd:>9.2f} {fwd_rate:>13,.0f} {fwd_rate * flop / rate:>8.1%} "
-            f"{batch / t_np:>15,.0f} {t_np / t_fwd:>9.1f} {compile_grad:>18.2f} {batch / t_grad:>17,.0f}"
+            f"{batch:>6} {row['compile_fwd']:>9.2f} {fwd_rate:>13,.0f} "
+            f"{fwd_rate * flop / rate:>8.1%} {batch / row['numpy']:>15,.0f} "
+            f"{row['numpy'] / row['fwd']:>9.1f} {row['compile_grad']:>18.2f} "
+            f"{batch / row['grad']:>17,.0f}"
         )
 
 

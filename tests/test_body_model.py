@@ -100,8 +100,12 @@ def test_translation_shifts_everything(toy_model):
     pose, betas, transl = random_inputs(jax.random.key(3))
     a = smpl_forward(toy_model, pose, betas)
     b = smpl_forward(toy_model, pose, betas, transl)
-    np.testing.assert_allclose(b.vertices - a.vertices, np.broadcast_to(transl, a.vertices.shape), atol=1e-5)
-    np.testing.assert_allclose(b.joints - a.joints, np.broadcast_to(transl, a.joints.shape), atol=1e-5)
+    np.testing.assert_allclose(
+        b.vertices - a.vertices, np.broadcast_to(transl, a.vertices.shape), atol=1e-5
+    )
+    np.testing.assert_allclose(
+        b.joints - a.joints, np.broadcast_to(transl, a.joints.shape), atol=1e-5
+    )
 
 
 def test_jit_vmap_and_plain_agree(toy_model):
@@ -132,12 +136,30 @@ def test_leading_dims_broadcast(toy_model):
 def test_gradients_match_finite_differences():
     with jax.enable_x64(True):
         model = random_model(jax.random.key(7), num_vertices=60, num_betas=4, dtype=jnp.float64)
-        pose, betas, transl = (jnp.asarray(x, jnp.float64) for x in random_inputs(jax.random.key(8), (), 4))
+        pose, betas, transl = (
+            jnp.asarray(x, jnp.float64) for x in random_inputs(jax.random.key(8), (), 4)
+        )
         weights = jax.random.normal(jax.random.key(9), (60, 3), jnp.float64)
         loss = lambda p, b, t: jnp.sum(weights * smpl_forward(model, p, b, t).vertices)  # noqa: E731
-        check_grads(loss, (pose, betas, transl), order=1, modes=("rev", "fwd"), eps=1e-6, atol=1e-6, rtol=1e-6)
+        check_grads(
+            loss,
+            (pose, betas, transl),
+            order=1,
+            modes=("rev", "fwd"),
+            eps=1e-6,
+            atol=1e-6,
+            rtol=1e-6,
+        )
         # the rest pose, where Rodrigues' naive form would divide 0 by 0
-        check_grads(loss, (jnp.zeros(72), betas, transl), order=1, modes=("rev",), eps=1e-6, atol=1e-6, rtol=1e-6)
+        check_grads(
+            loss,
+            (jnp.zeros(72), betas, transl),
+            order=1,
+            modes=("rev",),
+            eps=1e-6,
+            atol=1e-6,
+            rtol=1e-6,
+        )
 
 
 def test_float32_gradients_finite_at_rest(toy_model):
@@ -157,7 +179,9 @@ def test_forward_kinematics_on_a_chain():
     rots = jnp.asarray(np.stack([quarter] * 3), jnp.float32)
     world = forward_kinematics(rots, rest, (-1, 0, 1))
     np.testing.assert_allclose(world[:, :3, 3], [[0, 0, 0], [0, 1, 0], [-1, 1, 0]], atol=1e-6)
-    np.testing.assert_allclose(world[2, :3, :3], Rotation.from_rotvec([0, 0, 3 * np.pi / 2]).as_matrix(), atol=1e-6)
+    np.testing.assert_allclose(
+        world[2, :3, :3], Rotation.from_rotvec([0, 0, 3 * np.pi / 2]).as_matrix(), atol=1e-6
+    )
     with pytest.raises(ValueError, match=r"parents\[2\]: expected a parent index in \[0, 2\)"):
         forward_kinematics(rots, rest, (-1, 0, 2))
 
@@ -166,11 +190,31 @@ def test_forward_kinematics_on_a_chain():
     "kwargs, exc, message",
     [
         (dict(pose=jnp.zeros(69)), ValueError, r"pose: expected shape \[\.\.\., 72\], got \(69,\)"),
-        (dict(pose=jnp.zeros((2, 24, 3))), ValueError, r"pose: expected shape \[\.\.\., 72\], got \(2, 24, 3\)"),
-        (dict(pose=jnp.zeros(72, jnp.int32)), TypeError, "pose: expected a floating-point array, got dtype int32"),
-        (dict(betas=jnp.zeros(11)), ValueError, r"betas: expected shape \[\.\.\., S\] with S <= 10 .*got \(11,\)"),
-        (dict(transl=jnp.zeros(2)), ValueError, r"transl: expected shape \[\.\.\., 3\], got \(2,\)"),
-        (dict(pose=jnp.zeros((2, 72)), betas=jnp.zeros((3, 10))), ValueError, "Incompatible shapes"),
+        (
+            dict(pose=jnp.zeros((2, 24, 3))),
+            ValueError,
+            r"pose: expected shape \[\.\.\., 72\], got \(2, 24, 3\)",
+        ),
+        (
+            dict(pose=jnp.zeros(72, jnp.int32)),
+            TypeError,
+            "pose: expected a floating-point array, got dtype int32",
+        ),
+        (
+            dict(betas=jnp.zeros(11)),
+            ValueError,
+            r"betas: expected shape \[\.\.\., S\] with S <= 10 .*got \(11,\)",
+        ),
+        (
+            dict(transl=jnp.zeros(2)),
+            ValueError,
+            r"transl: expected shape \[\.\.\., 3\], got \(2,\)",
+        ),
+        (
+            dict(pose=jnp.zeros((2, 72)), betas=jnp.zeros((3, 10))),
+            ValueError,
+            "Incompatible shapes",
+        ),
     ],
 )
 def test_bad_inputs_raise_early(toy_model, kwargs, exc, message):
@@ -184,10 +228,23 @@ def test_bad_inputs_raise_early(toy_model, kwargs, exc, message):
 def test_model_arrays_are_validated(toy_model):
     good = toy_model.to_arrays()
     cases = {
-        "weights": (np.ones((toy_model.num_vertices, 23)), r"weights: expected shape \[V, 24\] \(24 joints"),
-        "J_regressor": (np.ones((52, toy_model.num_vertices)), r"J_regressor: expected shape \[24, V\] \(24 joints.*got \(52, 300\)"),
-        "posedirs": (np.ones((toy_model.num_vertices, 3, 10)), r"posedirs: expected shape \[V, 3, 207\]"),
-        "shapedirs": (np.ones((299, 3, 10)), r"shapedirs: expected shape \[V, 3, S\] with V = 300 \(from v_template\), got \(299, 3, 10\)"),
+        "weights": (
+            np.ones((toy_model.num_vertices, 23)),
+            r"weights: expected shape \[V, 24\] \(24 joints",
+        ),
+        "J_regressor": (
+            np.ones((52, toy_model.num_vertices)),
+            r"J_regressor: expected shape \[24, V\] \(24 joints.*got \(52, 300\)",
+        ),
+        "posedirs": (
+            np.ones((toy_model.num_vertices, 3, 10)),
+            r"posedirs: expected shape \[V, 3, 207\]",
+        ),
+        "shapedirs": (
+            np.ones((299, 3, 10)),
+            r"shapedirs: expected shape \[V, 3, S\] with V = 300 \(from v_template\), "
+            r"got \(299, 3, 10\)",
+        ),
         "f": (np.array([[0, 1, 300]]), r"f: expected vertex indices in \[0, 300\)"),
     }
     for key, (bad, message) in cases.items():

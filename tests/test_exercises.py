@@ -24,7 +24,12 @@ def test_pose_feature_check():
     def broken(r):
         raise RuntimeError("todo")
 
-    cases = {with_root: "216", no_identity: "identity", column_major: "column by column", broken: "raised"}
+    cases = {
+        with_root: "216",
+        no_identity: "identity",
+        column_major: "column by column",
+        broken: "raised",
+    }
     for fn, words in cases.items():
         verdict = exercises.check_pose_features(fn)
         assert not verdict.ok and words in verdict.message, verdict
@@ -36,7 +41,12 @@ def test_rest_offsets_check():
         return np.asarray(j) - np.where(p[:, None] >= 0, np.asarray(j)[np.maximum(p, 0)], 0)
 
     assert exercises.check_rest_offsets(right).ok
-    assert "root" in exercises.check_rest_offsets(lambda j, p: right(j, p) * np.r_[0, np.ones(23)][:, None]).message
+    assert (
+        "root"
+        in exercises.check_rest_offsets(
+            lambda j, p: right(j, p) * np.r_[0, np.ones(23)][:, None]
+        ).message
+    )
     assert "sign" in exercises.check_rest_offsets(lambda j, p: -right(j, p)).message
 
 

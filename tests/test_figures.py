@@ -107,7 +107,7 @@ def test_kinematic_tree_png_and_manifest(tmp_path):
     on_disk = json.loads((tmp_path / "out" / "MANIFEST.json").read_text())
     assert on_disk == manifest
     (entry,) = on_disk["figures"]
-    assert MANIFEST_FIELDS <= set(entry)
+    assert set(entry) >= MANIFEST_FIELDS
     assert entry["id"] == "kinematic_tree" and entry["file"] == "kinematic_tree.png"
     assert entry["function"] == "actionkit.figures.skeleton_figs:kinematic_tree"
     assert entry["seed"] == 0 and "kinematic tree" in entry["title"]

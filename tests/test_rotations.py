@@ -32,10 +32,14 @@ def test_axis_angle_matches_scipy_and_is_orthonormal(w):
 def test_exact_values():
     m = rot.axis_angle_to_matrix(jnp.array([[0.0, 0.0, 0.0], [0.0, 0.0, np.pi / 2]]))
     np.testing.assert_array_equal(m[0], np.eye(3))
-    np.testing.assert_allclose(m[1], [[0, -1, 0], [1, 0, 0], [0, 0, 1]], atol=2.5e-7)  # 2 ulp of 1.0
+    np.testing.assert_allclose(
+        m[1], [[0, -1, 0], [1, 0, 0], [0, 0, 1]], atol=2.5e-7
+    )  # 2 ulp of 1.0
     # half-turn about x
     np.testing.assert_allclose(
-        rot.axis_angle_to_matrix(jnp.array([np.pi, 0.0, 0.0])), np.diag([1.0, -1.0, -1.0]), atol=1e-6
+        rot.axis_angle_to_matrix(jnp.array([np.pi, 0.0, 0.0])),
+        np.diag([1.0, -1.0, -1.0]),
+        atol=1e-6,
     )
 
 
@@ -51,7 +55,9 @@ def test_axis_angle_round_trip(w):
 
 
 @given(arrays(np.float32, (4, 6), elements=finite))
-@example(np.array([[-3.0, 0.015625, 0.015625, -1.0, 0.015625, 0.015625]] * 4, np.float32))  # near-parallel halves
+@example(
+    np.array([[-3.0, 0.015625, 0.015625, -1.0, 0.015625, 0.015625]] * 4, np.float32)
+)  # near-parallel halves
 def test_6d_maps_to_rotation_and_round_trips(d6):
     a1, a2 = d6[:, :3], d6[:, 3:]
     norms = np.linalg.norm(a1, axis=-1) * np.linalg.norm(a2, axis=-1)
@@ -64,7 +70,9 @@ def test_6d_maps_to_rotation_and_round_trips(d6):
     # the first row keeps a1's direction: 6D = first two rows
     a1n = d6[:, :3] / np.linalg.norm(d6[:, :3], axis=-1, keepdims=True)
     np.testing.assert_allclose(m[:, 0, :], a1n, atol=1e-5)
-    np.testing.assert_allclose(rot.rotation_6d_to_matrix(rot.matrix_to_rotation_6d(m)), m, atol=1e-5)
+    np.testing.assert_allclose(
+        rot.rotation_6d_to_matrix(rot.matrix_to_rotation_6d(m)), m, atol=1e-5
+    )
 
 
 def test_6d_keeps_first_two_rows():
@@ -91,7 +99,9 @@ def test_gradient_at_zero_is_exact():
         np.testing.assert_array_equal(jac[..., k], rot.skew(jnp.eye(3)[k]))
     jac_rev = jax.jacrev(rot.axis_angle_to_matrix)(jnp.zeros(3))
     np.testing.assert_array_equal(jac_rev, jac)
-    g = jax.grad(lambda w: rot.matrix_to_axis_angle(rot.axis_angle_to_matrix(w)).sum())(jnp.zeros(3))
+    g = jax.grad(lambda w: rot.matrix_to_axis_angle(rot.axis_angle_to_matrix(w)).sum())(
+        jnp.zeros(3)
+    )
     np.testing.assert_allclose(g, np.ones(3), atol=1e-6)
 
 
@@ -105,7 +115,10 @@ def test_gradient_matches_finite_differences(angle):
         jac = np.asarray(jax.jacfwd(f)(w))
         eps = 1e-6
         fd = np.stack(
-            [(np.asarray(f(w + eps * e)) - np.asarray(f(w - eps * e))) / (2 * eps) for e in np.eye(3)],
+            [
+                (np.asarray(f(w + eps * e)) - np.asarray(f(w - eps * e))) / (2 * eps)
+                for e in np.eye(3)
+            ],
             axis=-1,
         )
         np.testing.assert_allclose(jac, fd, atol=1e-8)
@@ -118,7 +131,10 @@ def test_gradient_matches_finite_differences(angle):
 def test_float32_gradients_finite_near_zero():
     for scale in [0.0, 1e-30, 1e-12, 1e-6, 1e-3]:
         w = jnp.full((3,), scale, jnp.float32)
-        for fn in (rot.axis_angle_to_matrix, lambda w: rot.matrix_to_axis_angle(rot.axis_angle_to_matrix(w))):
+        for fn in (
+            rot.axis_angle_to_matrix,
+            lambda w: rot.matrix_to_axis_angle(rot.axis_angle_to_matrix(w)),
+        ):
             assert np.all(np.isfinite(jax.jacrev(fn)(w)))
 
 
@@ -126,7 +142,12 @@ def test_leading_batch_dims():
     w = jax.random.normal(jax.random.key(1), (2, 3, 4, 3))
     assert rot.axis_angle_to_matrix(w).shape == (2, 3, 4, 3, 3)
     assert rot.matrix_to_axis_angle(rot.axis_angle_to_matrix(w)).shape == (2, 3, 4, 3)
-    assert rot.rotation_6d_to_matrix(jnp.broadcast_to(jnp.arange(6.0), (2, 3, 6))).shape == (2, 3, 3, 3)
+    assert rot.rotation_6d_to_matrix(jnp.broadcast_to(jnp.arange(6.0), (2, 3, 6))).shape == (
+        2,
+        3,
+        3,
+        3,
+    )
 
 
 def test_bad_input_errors():

@@ -8,6 +8,7 @@ from matplotlib.figure import Figure
 
 from .. import palettes
 from .registry import FigureContext, register
+from .style import titled_axes
 
 RODRIGUES_TITLE = "Gradient of Rodrigues' formula near the rest pose, in float32"
 
@@ -46,7 +47,9 @@ def rodrigues_gradient_errors(angles, direction=(0.48, -0.6, 0.64)) -> dict[str,
     direction = np.asarray(direction, np.float64)
     direction /= np.linalg.norm(direction)
     with jax.enable_x64(True):
-        ref = [np.asarray(jax.jacfwd(axis_angle_to_matrix)(jnp.asarray(a * direction))) for a in angles]
+        ref = [
+            np.asarray(jax.jacfwd(axis_angle_to_matrix)(jnp.asarray(a * direction))) for a in angles
+        ]
     out = {}
     for name, fn in _rodrigues_variants().items():
         jac = jax.jit(jax.jacfwd(fn))
@@ -74,7 +77,15 @@ def plot_rodrigues_gradients(ax: Axes | None = None, num: int = 200) -> Axes:
         ax.loglog(angles, np.maximum(err, floor), color=color, lw=2, ls=ls, label=name)
         # the rest pose itself, w = 0, as a marker at the left edge (x cannot be 0 on a log axis)
         if np.isnan(at_zero):
-            ax.scatter([3e-10], [3.0], marker="x", color=color, s=50, zorder=3, label=f"{name} at w = 0: NaN")
+            ax.scatter(
+                [3e-10],
+                [3.0],
+                marker="x",
+                color=color,
+                s=50,
+                zorder=3,
+                label=f"{name} at w = 0: NaN",
+            )
         else:
             ax.scatter([3e-10], [max(at_zero, floor)], marker="o", color=color, s=30, zorder=3)
     ax.axhline(np.finfo(np.float32).eps, color="0.5", ls=":", lw=1)
@@ -92,7 +103,6 @@ def plot_rodrigues_gradients(ax: Axes | None = None, num: int = 200) -> Axes:
 @register("rodrigues_gradients", title=RODRIGUES_TITLE)
 def rodrigues_gradients(ctx: FigureContext) -> Figure:
     """Where the textbook formula's gradient breaks, and how each fix behaves (8 x 4.5 in)."""
-    fig = Figure(figsize=(8, 4.5), layout="constrained")
-    ax = plot_rodrigues_gradients(fig.add_subplot())
-    ax.set_title(RODRIGUES_TITLE, fontsize=12, loc="left", color="#222222")
+    fig, ax = titled_axes((8, 4.5), RODRIGUES_TITLE, fontsize=12)
+    plot_rodrigues_gradients(ax)
     return fig

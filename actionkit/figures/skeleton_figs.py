@@ -10,6 +10,7 @@ from matplotlib.patches import Patch
 from .. import palettes
 from ..skeleton import SMPL_JOINT_NAMES, SMPL_PARENTS, depth, validate_parents
 from .registry import FigureContext, register
+from .style import titled_axes
 
 KINEMATIC_TREE_TITLE = "SMPL's kinematic tree: 24 joints, each one below its parent"
 
@@ -147,7 +148,6 @@ def plot_kinematic_tree(ax: Axes | None = None, *, fontsize: float = 9.0) -> Axe
 @register("kinematic_tree", title=KINEMATIC_TREE_TITLE)
 def kinematic_tree(ctx: FigureContext) -> Figure:
     """SMPL's 24-joint tree as a tree diagram (10 x 6 inches)."""
-    fig = Figure(figsize=(10, 6), layout="constrained")
-    ax = plot_kinematic_tree(fig.add_subplot())
-    ax.set_title(KINEMATIC_TREE_TITLE, fontsize=13, loc="left", color="#222222")
+    fig, ax = titled_axes((10, 6), KINEMATIC_TREE_TITLE, fontsize=13)
+    plot_kinematic_tree(ax)
     return fig
