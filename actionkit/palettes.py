@@ -154,3 +154,106 @@ def joint_colors(lightness: tuple[float, float] = (0.5, 0.78), chroma: float = 0
     light = lightness[0] + (lightness[1] - lightness[0]) * depth_in_limb
     hue = [_LIMB_HUES[limb] for limb in limbs]
     return oklch_to_srgb(light, chroma, hue)
+
+
+# --- action classes and per-vertex scalars -------------------------------------------
+
+
+def action_colors(
+    names, lightness: float = 0.66, chroma: float = 0.13, hue_offset: float = 25.0
+) -> dict[str, np.ndarray]:
+    """One colour per action class, in the order given: ``{name: [3] sRGB in [0, 1]}``.
+
+    Up to 8 classes share one lightness (:func:`categorical`); with more, equal
+    lightness cannot keep neighbouring hues apart, so consecutive classes
+    alternate between a darker and a lighter level around ``lightness``.
+    """
+    names = [str(n) for n in names]
+    if not names:
+        raise ValueError("names: expected at least one action name")
+    if len(set(names)) != len(names):
+        dup = sorted({n for n in names if names.count(n) > 1})
+        raise ValueError(f"names: expected distinct names, got repeats {dup}")
+    n = len(names)
+    hue = hue_offset + 360.0 * np.arange(n) / n
+    light = np.full(n, lightness)
+    if n > 8:
+        light = light + np.where(np.arange(n) % 2 == 0, -0.08, 0.08)
+    return dict(zip(names, oklch_to_srgb(light, chroma, hue)))
+
+
+# ramp end points in Oklch: sequential runs dark violet -> blue -> green -> light
+# yellow (viridis' path, made with lightness exactly linear); diverging runs blue
+# -> near white -> red with equal lightness at equal distance from the middle
+_SEQUENTIAL = dict(lightness=(0.30, 0.93), chroma=(0.12, 0.16), hue=(295.0, 100.0))
+_DIVERGING = dict(end_lightness=0.48, mid_lightness=0.97, chroma=0.14, hues=(255.0, 30.0))
+
+
+def ramp(kind: str = "sequential", n: int = 256) -> np.ndarray:
+    """A perceptually uniform colour ramp: ``[n, 3]`` sRGB in [0, 1].
+
+    ``"sequential"``: Oklab lightness rises linearly from dark to light while
+    the hue turns violet -> blue -> green -> yellow (for magnitudes: skinning
+    weights, errors, speeds). ``"diverging"``: two hues meet at a near-white
+    middle, lightness linear in the distance from it (for signed values).
+    """
+    if n < 2:
+        raise ValueError(f"n: expected at least 2, got {n}")
+    t = np.linspace(0.0, 1.0, n)
+    if kind == "sequential":
+        (l0, l1), (c0, c1), (h0, h1) = (_SEQUENTIAL[k] for k in ("lightness", "chroma", "hue"))
+        return oklch_to_srgb(l0 + (l1 - l0) * t, c0 + (c1 - c0) * t, h0 + (h1 - h0) * t)
+    if kind == "diverging":
+        d = _DIVERGING
+        s = np.abs(2 * t - 1)  # 0 in the middle, 1 at both ends
+        light = d["mid_lightness"] + (d["end_lightness"] - d["mid_lightness"]) * s
+        hue = np.where(t < 0.5, d["hues"][0], d["hues"][1])
+        return oklch_to_srgb(light, d["chroma"] * s, hue)
+    raise ValueError(f"kind: expected 'sequential' or 'diverging', got {kind!r}")
+
+
+_RAMPS: dict[str, np.ndarray] = {}  # kind -> [256, 3]: ramps are made once per process
+
+
+def scalar_colors(values, cmap="sequential", vmin=None, vmax=None) -> np.ndarray:
+    """Colour ``[N]`` scalars through a ramp: ``[N, 3]`` sRGB in [0, 1].
+
+    Args:
+      values: ``[N]`` numbers; NaN comes out mid grey.
+      cmap: ``"sequential"``, ``"diverging"`` (see :func:`ramp`) or ``[n, 3]`` colours.
+      vmin, vmax: the values mapped to the ramp's ends (clipped beyond). The
+        default is the values' range; for ``"diverging"`` it is symmetric about
+        0, so 0 lands on the neutral middle.
+    """
+    x = np.asarray(values, np.float64)
+    if x.ndim != 1:
+        raise ValueError(f"values: expected [N], got {x.shape}")
+    if isinstance(cmap, str):
+        if cmap not in _RAMPS:
+            _RAMPS[cmap] = ramp(cmap)
+        colors = _RAMPS[cmap]
+    else:
+        colors = np.asarray(cmap, np.float64)
+        if colors.ndim != 2 or colors.shape[1] != 3 or len(colors) < 2:
+            raise ValueError(
+                f"cmap: expected a ramp name or [n >= 2, 3] colours, got {colors.shape}"
+            )
+    finite = x[np.isfinite(x)]
+    if cmap == "diverging" and vmin is None and vmax is None:
+        m = np.abs(finite).max() if finite.size else 1.0
+        vmin, vmax = -m, m
+    vmin = (finite.min() if finite.size else 0.0) if vmin is None else float(vmin)
+    vmax = (finite.max() if finite.size else 1.0) if vmax is None else float(vmax)
+    t = np.clip((x - vmin) / (vmax - vmin), 0, 1) if vmax > vmin else np.full_like(x, 0.5)
+    pos = np.nan_to_num(t, nan=0.0) * (len(colors) - 1)
+    # linear interpolation between neighbouring ramp entries, per channel
+    out = np.stack([np.interp(pos, np.arange(len(colors)), colors[:, c]) for c in range(3)], -1)
+    out[~np.isfinite(x)] = 0.5
+    return out
+
+
+def matplotlib_cmap(kind: str = "sequential"):
+    """:func:`ramp` as a matplotlib ``ListedColormap`` (for colour bars beside renders)."""
+    from matplotlib.colors import ListedColormap
+
+    return ListedColormap(ramp(kind), name=f"actionkit_{kind}")

@@ -1,0 +1,93 @@
+"""Mesh files: OBJ, PLY and GLB round trips keep vertex count, order and values."""
+
+import numpy as np
+import pytest
+import trimesh
+
+from actionkit import export
+
+
+@pytest.fixture(scope="module")
+def mesh():
+    """Vertices ``[164, 3]`` float32 in a shuffled order, with one duplicate and one
+    unreferenced vertex (what a processing loader merges or drops), faces ``[320, 3]``."""
+    rng = np.random.default_rng(0)
+    m = trimesh.creation.icosphere(subdivisions=2)
+    perm = rng.permutation(len(m.vertices))
+    v = np.asarray(m.vertices)[perm] * rng.uniform(0.01, 1.8, (len(perm), 1))
+    f = np.argsort(perm)[np.asarray(m.faces)]
+    v = np.concatenate([v, v[:1], [[3.0, 3.0, 3.0]]]).astype(np.float32)
+    return v, f.astype(np.int32)
+
+
+@pytest.mark.parametrize("suffix", [".obj", ".ply", ".glb"])
+def test_round_trip_keeps_count_order_values(tmp_path, mesh, suffix):
+    v, f = mesh
+    path = export.export_mesh(v, f, tmp_path / f"body{suffix}")
+    lv, lf = export.load_mesh(path)
+    assert lv.shape == v.shape and lv.dtype == np.float32
+    np.testing.assert_allclose(lv, v, rtol=1e-6, atol=1e-7)  # float32 precision, same order
+    np.testing.assert_array_equal(lf, f)
+    assert lf.dtype == np.int32
+    assert export.load_mesh(path, return_colors=True)[2] is None
+
+
+@pytest.mark.parametrize("suffix", [".ply", ".glb", ".obj"])
+def test_colours_are_kept(tmp_path, mesh, suffix):
+    v, f = mesh
+    rgb = np.random.default_rng(1).uniform(0, 1, (len(v), 3))
+    path = export.export_mesh(v, f, tmp_path / f"c{suffix}", colors=rgb)
+    lv, lf, colors = export.load_mesh(path, return_colors=True)
+    assert colors.shape == (len(v), 4) and colors.dtype == np.uint8
+    np.testing.assert_array_equal(colors[:, :3], np.round(rgb * 255).astype(np.uint8))
+    assert (colors[:, 3] == 255).all()
+    assert lv.shape == v.shape
+
+
+def test_to_trimesh_keeps_every_vertex(mesh):
+    v, f = mesh
+    tm = export.to_trimesh(v, f, colors=np.zeros((len(v), 3), np.uint8))
+    assert len(tm.vertices) == len(v)  # the duplicate and the unreferenced vertex stay
+    np.testing.assert_array_equal(tm.vertices, v)
+    np.testing.assert_array_equal(tm.faces, f)
+
+
+def test_unsupported_suffix(tmp_path, mesh):
+    with pytest.raises(ValueError, match=r"\.stl.*\.obj, \.ply, \.glb"):
+        export.export_mesh(*mesh, tmp_path / "body.stl")
+    with pytest.raises(ValueError, match="body"):
+        export.load_mesh(tmp_path / "body")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_bad_arrays(tmp_path, mesh):
+    v, f = mesh
+    with pytest.raises(ValueError, match="faces"):
+        export.export_mesh(v, f + len(v), tmp_path / "a.ply")
+    with pytest.raises(ValueError, match="colors"):
+        export.export_mesh(v, f, tmp_path / "a.ply", colors=np.zeros((3, 3)))
+    with pytest.raises(ValueError, match="vertices"):
+        export.to_trimesh(v[:, :2], f)
+
+
+def test_failed_export_leaves_the_old_file(tmp_path, mesh, monkeypatch):
+    path = tmp_path / "body.ply"
+    export.export_mesh(*mesh, path)
+    before = path.read_bytes()
+
+    def broken(self, *args, **kwargs):
+        raise RuntimeError("exporter crashed")
+
+    monkeypatch.setattr(trimesh.Trimesh, "export", broken)
+    with pytest.raises(RuntimeError, match="crashed"):
+        export.export_mesh(mesh[0] * 2, mesh[1], path)
+    assert path.read_bytes() == before
+    assert [p.name for p in tmp_path.iterdir()] == ["body.ply"]  # no temp file left
+
+
+def test_failed_rename_leaves_no_temp_file(tmp_path, mesh):
+    (tmp_path / "taken.obj").mkdir()  # the final rename onto a folder fails
+    with pytest.raises(OSError):
+        export.export_mesh(*mesh, tmp_path / "taken.obj")
+    assert [p.name for p in tmp_path.iterdir()] == ["taken.obj"]
+    assert (tmp_path / "taken.obj").is_dir()
