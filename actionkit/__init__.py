@@ -22,12 +22,14 @@ _EXPORTS = {
     "read_model_arrays": "smpl_io",
     "SMPLUnpicklingError": "smpl_io",
     "random_model": "toy_model",
+    "load_body": "makehuman.build",
     "SMPL_JOINT_NAMES": "skeleton",
     "SMPL_PARENTS": "skeleton",
 }
 _SUBMODULES = {
     "body_model", "kinematics", "rotations", "skeleton", "smpl_io", "toy_model",
-    "cache", "figures", "palettes", "cli",
+    "cache", "figures", "palettes", "cli", "makehuman", "render", "export", "skinning",
+    "fitting", "exercises",
 }  # fmt: skip
 
 __all__ = sorted(_EXPORTS) + ["__version__"]

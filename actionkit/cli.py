@@ -1,6 +1,7 @@
 """The ``actionkit`` command line.
 
     actionkit figures [--list] [--only ID ...] [--force] [--out DIR] [--cache DIR]
+    actionkit build-body [--preset default|full|test] [--out FILE] [--check]
 
 Each subcommand is a pair of functions in :data:`COMMANDS`: one adds its
 arguments to an argparse sub-parser, one runs it and returns the exit status.
@@ -67,9 +68,57 @@ def _figures_run(args: argparse.Namespace) -> int:
     return 0
 
 
-# name -> (help, add arguments, run); future subcommands (build-body, ...) go here
+def _build_body_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--preset",
+        default="default",
+        choices=["default", "full", "test"],
+        help="build size: default (~6,890 vertices), full (MakeHuman's 13,380), test (small)",
+    )
+    p.add_argument(
+        "--out",
+        default=None,
+        metavar="FILE",
+        help="model file to write (.npz or .pkl; default: the kit's packaged body)",
+    )
+    p.add_argument(
+        "--check",
+        action="store_true",
+        help="rebuild and compare with the packaged body instead of writing it",
+    )
+    p.add_argument("--no-progress", dest="progress", action="store_false", help="no progress bar")
+
+
+def _build_body_run(args: argparse.Namespace) -> int:
+    from .makehuman import build
+
+    if args.check and args.out:
+        print(
+            "actionkit build-body: --check compares with the packaged body; drop --out",
+            file=sys.stderr,
+        )
+        return 2
+    result = build.build_body(build.PRESETS[args.preset], progress=args.progress)
+    if args.check:
+        diff = build.compare_with_packaged(result.model)
+        for key, value in diff.items():
+            print(f"{key:12s} max |difference| {value:.3g}")
+        same = all(v == 0 for v in diff.values())
+        print("identical to the packaged body" if same else "differs from the packaged body")
+        return 0 if same else 1
+    path = build.write_body(result, args.out or build.BODY_FILE)
+    print(f"wrote {path} ({result.model.num_vertices} vertices) and its report")
+    return 0
+
+
+# name -> (help, add arguments, run)
 COMMANDS: dict[str, tuple[str, Callable, Callable[[argparse.Namespace], int]]] = {
     "figures": ("draw the registered figures into a folder", _figures_args, _figures_run),
+    "build-body": (
+        "build the kit's SMPL-format body from the MakeHuman assets",
+        _build_body_args,
+        _build_body_run,
+    ),
 }
 
 
