@@ -95,4 +95,50 @@ def check_rest_offsets(fn) -> Verdict:
     return Verdict(False, "offsets differ; joint j's offset is J[j] - J[parents[j]]")
 
 
-__all__ = ["Verdict", "check_pose_features", "check_rest_offsets", "check_number"]
+
+
+
+def check_merged_bone(bone: str, answer: str) -> Verdict:
+    """Notebook 01: which SMPL joint does CMU bone ``bone`` end up in?"""
+    from .makehuman.build import SMPL_FROM_CMU
+
+    owner = next(j for j, (primary, merged) in SMPL_FROM_CMU.items() if bone in (primary, *merged))
+    if answer == owner:
+        primary, merged = SMPL_FROM_CMU[owner]
+        how = "its head is the joint" if bone == primary else f"merged into {primary}'s joint"
+        return Verdict(True, f"{bone} -> {owner} ({how}; weights of merged bones are summed)")
+    return Verdict(False, f"{bone} is not {answer!r}: look at where the bone starts and what it moves")
+
+
+def check_shape_scaling(fn) -> Verdict:
+    """Notebook 01: ``fn(components [K, D], singular_values [K], num_bodies) -> [K, D]``
+    shape directions scaled so that ``beta ~ N(0, I)`` reproduces the population."""
+    rng = np.random.default_rng(0)
+    comps = np.linalg.qr(rng.normal(size=(12, 4)))[0].T  # [4, 12] orthonormal rows
+    sing, n = np.array([9.0, 4.0, 2.0, 1.0]), 50
+    want = comps * (sing / np.sqrt(n - 1))[:, None]
+    try:
+        got = np.asarray(fn(comps, sing, n))
+    except Exception as err:
+        return Verdict(False, f"your function raised {type(err).__name__}: {err}")
+    if got.shape != want.shape:
+        return Verdict(False, f"expected shape {want.shape}, got {got.shape}")
+    if np.allclose(got, want):
+        return Verdict(True, "each component times its standard deviation s_k / sqrt(N - 1)")
+    if np.allclose(got, comps * (sing / np.sqrt(n))[:, None]):
+        return Verdict(False, "almost: the sample standard deviation divides by N - 1, not N")
+    if np.allclose(got, comps * (sing**2 / (n - 1))[:, None]):
+        return Verdict(False, "that scales by the variance; beta ~ N(0, 1) needs the standard deviation")
+    if np.allclose(got, comps * sing[:, None]):
+        return Verdict(False, "divide the singular values by sqrt(N - 1) to get standard deviations")
+    return Verdict(False, "scale each component (row) by its own standard deviation")
+
+
+__all__ = [
+    "Verdict",
+    "check_merged_bone",
+    "check_number",
+    "check_pose_features",
+    "check_rest_offsets",
+    "check_shape_scaling",
+]

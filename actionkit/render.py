@@ -917,3 +917,27 @@ def crop_whitespace(img, pad: int = 8, background=None) -> np.ndarray:
     r0, r1 = max(rows[0] - pad, 0), min(rows[-1] + pad + 1, img.shape[0])
     c0, c1 = max(cols[0] - pad, 0), min(cols[-1] + pad + 1, img.shape[1])
     return img[r0:r1, c0:c1]
+
+
+def show_images(images, titles=None, *, ncols: int | None = None, width: float = 3.2, fig=None):
+    """Show rendered images side by side with matplotlib (for notebooks).
+
+    ``images``: a sequence of ``[H, W, 3]`` uint8; ``titles``: one string each.
+    Returns the matplotlib Figure (pyplot's, so notebooks display it inline).
+    """
+    import matplotlib.pyplot as plt
+
+    images = list(images)
+    ncols = ncols or len(images)
+    nrows = -(-len(images) // ncols)
+    aspect = images[0].shape[0] / images[0].shape[1]
+    if fig is None:
+        fig = plt.figure(figsize=(width * ncols, width * aspect * nrows + 0.3 * nrows))
+    for i, img in enumerate(images):
+        ax = fig.add_subplot(nrows, ncols, i + 1)
+        ax.imshow(img)
+        ax.set_axis_off()
+        if titles is not None:
+            ax.set_title(titles[i], fontsize=10)
+    fig.tight_layout()
+    return fig

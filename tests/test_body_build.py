@@ -123,9 +123,13 @@ def test_default_build_reproduces_the_packaged_file():
     result = build.build_body(build.PRESETS["default"], progress=False)
     diff = build.compare_with_packaged(result.model)
     assert diff["f"] == 0 and diff["kintree_table"] == 0
-    # bit-identical on the machine that built it; float32 rounding elsewhere
-    for key in ("v_template", "shapedirs", "posedirs", "J_regressor", "weights"):
-        assert diff[key] <= 1e-6, (key, diff[key])
+    # bit-identical on the machine that built it (`actionkit build-body --check`
+    # says so). Decimation amplifies last-bit differences of another CPU's maths
+    # to sub-millimetre shifts, so elsewhere the bound is a millimetre, not zero.
+    bounds = {"v_template": 1e-3, "shapedirs": 1e-4, "posedirs": 1e-3, "J_regressor": 1e-3,
+              "weights": 1e-2}  # fmt: skip
+    for key, bound in bounds.items():
+        assert diff[key] <= bound, (key, diff[key])
 
 
 def test_bone_mapping_covers_every_bone():

@@ -55,3 +55,18 @@ def test_number_check():
     v = exercises.check_number(468, 9 * 51, "459: 9 x 51")
     assert not v.ok and str(v).startswith("not yet")
     assert not exercises.check_number("many", 3, "x").ok
+
+
+def test_bone_and_scaling_checks():
+    assert exercises.check_merged_bone("LHipJoint", "pelvis").ok
+    assert exercises.check_merged_bone("LeftForeArm", "left_elbow").ok
+    assert not exercises.check_merged_bone("LeftForeArm", "left_wrist").ok
+
+    def right(c, s, n):
+        return c * (s / np.sqrt(n - 1))[:, None]
+
+    assert exercises.check_shape_scaling(right).ok
+    v = exercises.check_shape_scaling(lambda c, s, n: c * (s / np.sqrt(n))[:, None])
+    assert not v.ok and "N - 1" in v.message
+    v = exercises.check_shape_scaling(lambda c, s, n: c * s[:, None])
+    assert not v.ok and "sqrt(N - 1)" in v.message

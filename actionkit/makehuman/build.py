@@ -30,7 +30,8 @@ import numpy as np
 
 from ..skeleton import NUM_JOINTS, SMPL_JOINT_NAMES, SMPL_PARENTS
 from . import assets, macro
-from .rig import blender_to_mesh_metres, euler_xyz, mesh_to_blender, pose_bones
+from .assets import mesh_to_blender
+from .rig import blender_to_mesh_metres, euler_xyz, pose_bones
 
 BODY_DIR = Path(__file__).resolve().parent.parent / "data" / "body"
 BODY_FILE = BODY_DIR / "actionkit_body.npz"

@@ -7,7 +7,7 @@ So a bone's posed matrix is ``M_b = M_parent @ (B_parent^-1 @ B_b) @ L_b`` with
 transform is ``M_b @ B_b^-1``. Everything here works in whatever space the
 head and tail positions are given in; the rig file's rolls are defined in
 Blender's Z-up space, so positions must be converted there first
-(:func:`mesh_to_blender`).
+(:func:`~actionkit.makehuman.assets.mesh_to_blender`).
 
 Taught in ``notebooks/01_build_smpl.ipynb``.
 """
@@ -18,18 +18,14 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-# MakeHuman mesh (Y up, decimetres) -> Blender (Z up, metres): (x, y, z) -> (x, -z, y) / 10
-_MESH_TO_BLENDER = np.array([[1.0, 0, 0], [0, 0, -1.0], [0, 1.0, 0]]) * 0.1
 
+def blender_to_mesh_metres(points) -> np.ndarray:
+    """``[..., 3]`` Blender coordinates -> the mesh's axes (Y up), kept in metres.
 
-def mesh_to_blender(points):
-    """``[..., 3]`` mesh coordinates (decimetres, Y up) -> Blender's (metres, Z up)."""
-    return np.asarray(points, np.float64) @ _MESH_TO_BLENDER.T
-
-
-def blender_to_mesh_metres(points):
-    """``[..., 3]`` Blender coordinates -> mesh axes (Y up) in metres."""
-    return np.asarray(points, np.float64) @ (_MESH_TO_BLENDER.T * 10.0).T
+    A pure axis permutation (no scaling round trip), so it is exact.
+    """
+    p = np.asarray(points, np.float64)
+    return np.stack([p[..., 0], p[..., 2], -p[..., 1]], axis=-1)
 
 
 def _axis_angle(axis, angle) -> np.ndarray:
