@@ -95,9 +95,6 @@ def check_rest_offsets(fn) -> Verdict:
     return Verdict(False, "offsets differ; joint j's offset is J[j] - J[parents[j]]")
 
 
-
-
-
 def check_merged_bone(bone: str, answer: str) -> Verdict:
     """Notebook 01: which SMPL joint does CMU bone ``bone`` end up in?"""
     from .makehuman.build import SMPL_FROM_CMU
@@ -107,7 +104,9 @@ def check_merged_bone(bone: str, answer: str) -> Verdict:
         primary, merged = SMPL_FROM_CMU[owner]
         how = "its head is the joint" if bone == primary else f"merged into {primary}'s joint"
         return Verdict(True, f"{bone} -> {owner} ({how}; weights of merged bones are summed)")
-    return Verdict(False, f"{bone} is not {answer!r}: look at where the bone starts and what it moves")
+    return Verdict(
+        False, f"{bone} is not {answer!r}: look at where the bone starts and what it moves"
+    )
 
 
 def check_shape_scaling(fn) -> Verdict:
@@ -128,9 +127,13 @@ def check_shape_scaling(fn) -> Verdict:
     if np.allclose(got, comps * (sing / np.sqrt(n))[:, None]):
         return Verdict(False, "almost: the sample standard deviation divides by N - 1, not N")
     if np.allclose(got, comps * (sing**2 / (n - 1))[:, None]):
-        return Verdict(False, "that scales by the variance; beta ~ N(0, 1) needs the standard deviation")
+        return Verdict(
+            False, "that scales by the variance; beta ~ N(0, 1) needs the standard deviation"
+        )
     if np.allclose(got, comps * sing[:, None]):
-        return Verdict(False, "divide the singular values by sqrt(N - 1) to get standard deviations")
+        return Verdict(
+            False, "divide the singular values by sqrt(N - 1) to get standard deviations"
+        )
     return Verdict(False, "scale each component (row) by its own standard deviation")
 
 

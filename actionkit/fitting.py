@@ -27,7 +27,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import scipy.optimize
-from tqdm.auto import tqdm
+from tqdm import tqdm  # plain text bars: tqdm.auto warns in kernels without ipywidgets
 
 from .body_model import (
     SMPLModel,

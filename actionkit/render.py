@@ -59,7 +59,11 @@ _EGL = {"VTK_DEFAULT_OPENGL_WINDOW": "vtkEGLRenderWindow"}
 def _pyvista():
     for k, v in _EGL.items():
         os.environ.setdefault(k, v)
-    import pyvista
+    with warnings.catch_warnings():
+        # pyvista imports pooch, which imports tqdm.auto; in a Jupyter kernel
+        # without ipywidgets that warns on stderr (and strict nbval compares stderr)
+        warnings.filterwarnings("ignore", message="IProgress not found")
+        import pyvista
 
     return pyvista
 

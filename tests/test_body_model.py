@@ -6,13 +6,13 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 from jax.test_util import check_grads
+from reference import numpy_smpl
 from scipy.spatial.transform import Rotation
 
 from actionkit.body_model import ModelFormatError, SMPLModel, smpl_forward
 from actionkit.kinematics import forward_kinematics
 from actionkit.skeleton import SMPL_PARENTS
 from actionkit.toy_model import random_model
-from reference import numpy_smpl
 
 
 def random_inputs(key, lead=(), num_betas=10, scale=0.6):

@@ -28,6 +28,7 @@ if TYPE_CHECKING:  # annotations only: keep `import actionkit.figures` light
 FIGURE_MODULES: list[str] = [
     "actionkit.figures.skeleton_figs",
     "actionkit.figures.rotation_figs",
+    "actionkit.figures.body_figs",
 ]
 
 DEFAULT_DPI = 150

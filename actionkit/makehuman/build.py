@@ -219,7 +219,7 @@ class BuildResult:
 
 def build_body(config: BuildConfig = PRESETS["default"], *, progress: bool = True) -> BuildResult:
     """Run the whole build; deterministic for a given config (``config.seed``)."""
-    from tqdm.auto import tqdm
+    from tqdm import tqdm
 
     from ..body_model import SMPLModel
     from ..fitting import fit_pose_blend_shapes
