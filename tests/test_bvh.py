@@ -1,0 +1,131 @@
+"""BVH reading, writing, forward kinematics and errors on broken files."""
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from actionkit.motion.bvh import BVHError, BVHMotion, bvh_positions, parse_bvh, read_bvh, write_bvh
+
+CMU = Path(__file__).resolve().parents[2] / "shared" / "data" / "cmu"
+
+
+def small_motion(num_frames=4, seed=0) -> BVHMotion:
+    """A 4-joint chain with mixed channel orders and an end site."""
+    rng = np.random.default_rng(seed)
+    channels = (
+        ("Xposition", "Yposition", "Zposition", "Zrotation", "Xrotation", "Yrotation"),
+        ("Yrotation", "Zrotation", "Xrotation"),
+        ("Xrotation", "Yrotation"),
+        ("Zrotation", "Xposition", "Yrotation"),
+    )
+    motion = np.round(rng.uniform(-90, 90, (num_frames, sum(map(len, channels)))), 4)
+    return BVHMotion(
+        joint_names=("root", "a", "b", "c"),
+        parents=(-1, 0, 1, 1),
+        offsets=np.array([[0.0, 0, 0], [0, 1.5, 0], [0.25, 0.5, -1], [0, -2, 0.5]]),
+        channels=channels,
+        end_sites={2: np.array([0.0, 0.0, 1.0])},
+        frame_time=1 / 30,
+        motion=motion,
+    )
+
+
+def test_round_trip(tmp_path):
+    m = small_motion()
+    back = read_bvh(write_bvh(m, tmp_path / "m.bvh"))
+    assert back.joint_names == m.joint_names and back.parents == m.parents
+    assert back.channels == m.channels
+    np.testing.assert_allclose(back.motion, m.motion, atol=1e-6)
+    np.testing.assert_allclose(back.offsets, m.offsets)
+    np.testing.assert_allclose(back.end_sites[2], m.end_sites[2])
+    assert back.frame_time == pytest.approx(1 / 30, rel=1e-5)
+    np.testing.assert_allclose(
+        bvh_positions(back, end_sites=True), bvh_positions(m, end_sites=True), atol=1e-5
+    )
+
+
+def test_forward_kinematics_by_hand():
+    # root turns 90 degrees about Z, so the child's +Y offset points to -X
+    m = BVHMotion(("root", "child"), (-1, 0), np.array([[0.0, 0, 0], [0, 2.0, 0]]),
+                  (("Xposition", "Yposition", "Zposition", "Zrotation"), ()), {1: np.array([0.0, 1, 0])},
+                  0.01, np.array([[1.0, 0, 0, 90]]))  # fmt: skip
+    pos = bvh_positions(m, end_sites=True)
+    np.testing.assert_allclose(pos[0], [[1, 0, 0], [-1, 0, 0], [-2, 0, 0]], atol=1e-12)
+    np.testing.assert_allclose(bvh_positions(m, scale=0.5)[0, 1], [-0.5, 0, 0], atol=1e-12)
+
+
+def test_rotation_order_follows_the_channels():
+    # "Zrotation Xrotation Yrotation" is Rz @ Rx @ Ry: scipy's intrinsic "ZXY"
+    m = small_motion(num_frames=1)
+    from actionkit.motion.bvh import local_transforms
+
+    rot, _ = local_transforms(m)
+    z, x, y = m.motion[0, 3:6]
+    np.testing.assert_allclose(
+        rot[0, 0], Rotation.from_euler("ZXY", [z, x, y], degrees=True).as_matrix(), atol=1e-12
+    )
+    yy, zz, xx = m.motion[0, 6:9]
+    np.testing.assert_allclose(
+        rot[0, 1], Rotation.from_euler("YZX", [yy, zz, xx], degrees=True).as_matrix(), atol=1e-12
+    )
+
+
+GOOD = "HIERARCHY\nROOT r\n{\n OFFSET 0 0 0\n CHANNELS 3 Xposition Yposition Zrotation\n End Site\n {\n  OFFSET 0 1 0\n }\n}\nMOTION\nFrames: 2\nFrame Time: 0.1\n0 0 0\n1 1 10\n"
+
+
+@pytest.mark.parametrize(
+    "broken, message",
+    [
+        (GOOD.replace("HIERARCHY", "HIERARCH"), r"line 1: expected 'HIERARCHY', got 'HIERARCH'"),
+        (
+            GOOD.replace(" OFFSET 0 0 0", " OFFSET 0 zero 0"),
+            r"line 4: expected an OFFSET value, got 'zero'",
+        ),
+        (
+            GOOD.replace("Zrotation", "Wrotation"),
+            r"line 5: expected one of Xposition.*got 'Wrotation'",
+        ),
+        (GOOD.replace("CHANNELS 3", "CHANNELS x"), r"line 5: expected a channel count, got 'x'"),
+        (GOOD.replace("1 1 10", "1 1"), r"line 15: expected 3 channel values per frame, got 2"),
+        (GOOD.replace("1 1 10", "1 one 10"), r"line 15: expected a channel value, got 'one'"),
+        (GOOD.replace("1 1 10", "1 nan 10"), r"line 15: expected finite channel values"),
+        (GOOD.replace("Frames: 2", "Frames: 3"), r"expected 3 frames \(header 'Frames:'\), got 2"),
+        (
+            GOOD.replace("Frame Time: 0.1", "Frame Time: 0"),
+            r"line 13: expected a positive frame time",
+        ),
+        (GOOD.split("MOTION")[0][:-3], r"expected 'JOINT', 'End Site' or '}', got 'end of file'"),
+        (GOOD.replace(" }\n}", " }\n JOINT"), r"expected a joint name|expected '\{'"),
+    ],
+)
+def test_broken_files_name_the_line(broken, message):
+    parse_bvh(GOOD)  # the unbroken text is fine
+    with pytest.raises(BVHError, match=message):
+        parse_bvh(broken, "x.bvh")
+
+
+@pytest.mark.skipif(not CMU.exists(), reason="the shared CMU clips are not here")
+def test_every_shared_clip_reads():
+    files = sorted(CMU.glob("*/*.bvh"))
+    assert len(files) == 35
+    names = set()
+    for f in files:
+        m = read_bvh(f)
+        assert len(m.joint_names) == 31 and m.num_frames > 100
+        assert m.motion.shape == (m.num_frames, 6 + 3 * 30)
+        names.add(m.joint_names[0])
+    assert names == {"Hips", "hip"}  # both naming variants
+    m = read_bvh(CMU / "walk" / "02_01.bvh")
+    assert m.frame_time == pytest.approx(1 / 120, rel=1e-4)
+    pos = bvh_positions(m, scale=0.056444)  # CMU units -> metres
+    stature = np.ptp(pos[1, :, 1])
+    assert 1.2 < stature < 1.9  # head joint to toe, a person
+
+
+def test_frozen_and_replace():
+    m = small_motion()
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        m.frame_time = 1.0
