@@ -49,9 +49,9 @@ def test_round_trip(tmp_path):
 
 def test_forward_kinematics_by_hand():
     # root turns 90 degrees about Z, so the child's +Y offset points to -X
-    m = BVHMotion(("root", "child"), (-1, 0), np.array([[0.0, 0, 0], [0, 2.0, 0]]),
-                  (("Xposition", "Yposition", "Zposition", "Zrotation"), ()), {1: np.array([0.0, 1, 0])},
-                  0.01, np.array([[1.0, 0, 0, 90]]))  # fmt: skip
+    channels = (("Xposition", "Yposition", "Zposition", "Zrotation"), ())
+    m = BVHMotion(("root", "child"), (-1, 0), np.array([[0.0, 0, 0], [0, 2.0, 0]]), channels,
+                  {1: np.array([0.0, 1, 0])}, 0.01, np.array([[1.0, 0, 0, 90]]))  # fmt: skip
     pos = bvh_positions(m, end_sites=True)
     np.testing.assert_allclose(pos[0], [[1, 0, 0], [-1, 0, 0], [-2, 0, 0]], atol=1e-12)
     np.testing.assert_allclose(bvh_positions(m, scale=0.5)[0, 1], [-0.5, 0, 0], atol=1e-12)
@@ -73,7 +73,22 @@ def test_rotation_order_follows_the_channels():
     )
 
 
-GOOD = "HIERARCHY\nROOT r\n{\n OFFSET 0 0 0\n CHANNELS 3 Xposition Yposition Zrotation\n End Site\n {\n  OFFSET 0 1 0\n }\n}\nMOTION\nFrames: 2\nFrame Time: 0.1\n0 0 0\n1 1 10\n"
+GOOD = """HIERARCHY
+ROOT r
+{
+ OFFSET 0 0 0
+ CHANNELS 3 Xposition Yposition Zrotation
+ End Site
+ {
+  OFFSET 0 1 0
+ }
+}
+MOTION
+Frames: 2
+Frame Time: 0.1
+0 0 0
+1 1 10
+"""
 
 
 @pytest.mark.parametrize(

@@ -193,7 +193,8 @@ def parse_bvh(text: str, path: str = "<string>") -> BVHMotion:
         for line, count in lines.items():
             if count != num_channels:
                 raise BVHError(
-                    f"{path}, line {line}: expected {num_channels} channel values per frame, got {count}"
+                    f"{path}, line {line}: expected {num_channels} channel values per frame, "
+                    f"got {count}"
                 )
         raise BVHError(
             f"{path}: expected {num_frames} frames (header 'Frames:'), got {len(lines)} frame lines"
@@ -307,9 +308,8 @@ def format_bvh(motion: BVHMotion, precision: int = 6) -> str:
         for c in children[j]:
             joint(c, depth + 1)
         if j in motion.end_sites:
-            lines.extend([f"{pad}\tEnd Site", f"{pad}\t{{",
-                          f"{pad}\t\tOFFSET " + " ".join(fmt.format(v) for v in motion.end_sites[j]),
-                          f"{pad}\t}}"])  # fmt: skip
+            end = " ".join(fmt.format(v) for v in motion.end_sites[j])
+            lines.extend([f"{pad}\tEnd Site", f"{pad}\t{{", f"{pad}\t\tOFFSET {end}", f"{pad}\t}}"])
         lines.append(f"{pad}}}")
 
     joint(0, 0)
