@@ -34,6 +34,7 @@ import numpy as np
 
 from ..body_model import smpl_forward
 from ..skeleton import NUM_JOINTS
+from .camera import project_weak_perspective  # re-exported: one convention
 from .clip import MotionClip
 
 DEFAULT_CAMERA = np.array([1.0, 0.0, 0.0], np.float32)  # (s, tx, ty): identity projection
@@ -113,15 +114,6 @@ class ClipArrays(NamedTuple):
     keypoints2d: np.ndarray  # [T, 24, 2]
     visibility: np.ndarray  # [T, 24]
     has_2d: bool
-
-
-def project_weak_perspective(joints, camera):
-    """``[..., J, 3]``, ``[..., 3] -> [..., J, 2]``: ``s * (X_xy + (tx, ty))``.
-
-    The HMR convention (translate, then scale); no depth, no image-axis flip.
-    """
-    scale, offset = camera[..., None, :1], camera[..., None, 1:]
-    return scale * (joints[..., :2] + offset)
 
 
 @jax.jit
