@@ -1,0 +1,113 @@
+"""Retargeting joint trajectories onto the kit body, and the packaged CMU clips."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from actionkit.body_model import smpl_forward
+from actionkit.makehuman.build import load_body
+from actionkit.motion import cmu
+from actionkit.motion.retarget import RetargetConfig, retarget, unwrap_axis_angle
+from actionkit.skeleton import NUM_JOINTS, SMPL_JOINT_NAMES
+
+HAVE_CMU = (cmu.CMU_DIR / "MANIFEST.csv").exists()
+needs_cmu = pytest.mark.skipif(not HAVE_CMU, reason=f"no CMU folder at {cmu.CMU_DIR}")
+HAVE_PACKAGE = cmu.CLIPS_FILE.exists() and cmu.MANIFEST_FILE.exists()
+FAST = RetargetConfig(root_steps=100, steps=400)
+
+
+@pytest.fixture(scope="module")
+def body():
+    return load_body()
+
+
+def test_recovers_known_smpl_motion(body):
+    # a smooth, plausible motion: knees and elbows bent the right way, a turned root
+    k1, k2, k3 = jax.random.split(jax.random.key(1), 3)
+    t = jnp.linspace(0.0, 1.0, 20)[:, None]  # [T, 1]
+    pose = 0.2 * jax.random.normal(k1, (1, 72)) + 0.2 * jax.random.normal(k2, (1, 72)) * t
+    for j, axis, sign in ((4, 0, 1), (5, 0, 1), (18, 1, -1), (19, 1, 1)):  # knees, elbows
+        pose = pose.at[:, 3 * j + axis].set(sign * (0.3 + 0.5 * t[:, 0]))
+    pose = pose.at[:, :3].set(jnp.broadcast_to(jnp.array([[0.1, 2.5, 0.0]]), (20, 3)))
+    betas = 0.8 * jax.random.normal(k3, (10,))
+    transl = jnp.concatenate([t, 0.9 + 0.0 * t, -t], axis=1)
+    target = np.asarray(smpl_forward(body, pose, betas, transl).joints)
+    _, fit_betas, _, report = retarget(target, body, config=FAST, progress=False)
+    assert report["mean_mm"] < 10.0, report
+    assert fit_betas.shape == (10,) and set(report["per_joint_mean_mm"]) == set(SMPL_JOINT_NAMES)
+
+
+def test_rejects_bad_targets(body):
+    with pytest.raises(ValueError, match=r"\[T, 24, 3\]"):
+        retarget(np.zeros((5, 23, 3)), body, progress=False)
+
+
+def test_unwrap_removes_2pi_jumps():
+    angles = np.linspace(0.0, 3 * np.pi, 40)  # one turn and a half about y
+    canonical = np.stack([np.zeros(40), np.mod(angles + np.pi, 2 * np.pi) - np.pi, np.zeros(40)], 1)
+    out = unwrap_axis_angle(canonical)
+    assert np.max(np.abs(np.diff(out[:, 1]))) < 0.3
+
+
+def test_downsample_120_to_30():
+    x = np.arange(343 * 2, dtype=float).reshape(343, 2)  # 02_01 after its T-pose frame
+    y = cmu.downsample(x)
+    assert y.shape == (85, 2)
+    np.testing.assert_allclose(y[0], x[:4].mean(0))
+
+
+def test_asf_names_map_onto_all_smpl_joints():
+    asf = ["hip"] + [
+        f"{s}{b}" for s in "lr" for b in ("hipjoint", "femur", "tibia", "foot", "toes")
+    ]
+    asf += ["lowerback", "upperback", "thorax", "lowerneck", "upperneck", "head"]
+    asf += [
+        f"{s}{b}"
+        for s in "lr"
+        for b in ("clavicle", "humerus", "radius", "wrist", "hand", "fingers", "thumb")
+    ]
+    mix = cmu.smpl_mixing(asf)
+    assert len(asf) == 31 and mix.shape == (NUM_JOINTS, 31)
+    np.testing.assert_allclose(mix.sum(1), 1.0)
+
+
+@needs_cmu
+def test_cmu_frame_counts_and_asf_clip():
+    rows = {r["file"]: r for r in cmu.read_manifest()}
+    walk = cmu.load_cmu_joints("walk/02_01.bvh")
+    assert walk.shape == ((int(rows["walk/02_01.bvh"]["frames"]) - 1) // 4, NUM_JOINTS, 3)
+    jump = cmu.load_cmu_joints(rows["jump/16_01_cmunames.bvh"])  # no T-pose frame to drop
+    assert jump.shape == (int(rows["jump/16_01_cmunames.bvh"]["frames"]) // 4, NUM_JOINTS, 3)
+    # metres, Y up, standing: head well above the ankles
+    assert 1.2 < np.mean(jump[:, 15, 1] - jump[:, 7, 1]) < 1.8
+
+
+@needs_cmu
+def test_real_clip_retargets(body):
+    target = cmu.load_cmu_joints("walk/02_01.bvh")[:60]
+    weights = np.array([cmu.JOINT_WEIGHTS.get(n, 1.0) for n in SMPL_JOINT_NAMES])
+    pose, _, transl, report = retarget(target, body, weights=weights, config=FAST, progress=False)
+    assert pose.shape == (60, 72) and transl.shape == (60, 3)
+    assert report["mean_mm"] < 30.0, report
+
+
+@pytest.mark.skipif(not HAVE_PACKAGE, reason="run `actionkit build-cmu` first")
+def test_packaged_dataset():
+    clips = cmu.load_cmu_clips()
+    manifest = cmu.load_manifest()
+    assert len(clips) == 35 and len({c.action for c in clips}) == 8
+    assert len(manifest["clips"]) == 35
+    for clip, entry in zip(clips, manifest["clips"]):
+        assert clip.name == entry["name"] and clip.fps == 30 and clip.num_frames == entry["frames"]
+        assert clip.pose.dtype == np.float32 and np.all(np.isfinite(clip.pose))
+        assert set(entry["per_joint_mean_mm"]) == set(SMPL_JOINT_NAMES)
+        assert entry["mean_mm"] < 30.0, entry["file"]
+        assert len(entry["sha256"]) == 64
+    # one shape per subject
+    by_subject = {}
+    for clip in clips:
+        by_subject.setdefault(clip.subject, []).append(clip.betas)
+    for betas in by_subject.values():
+        np.testing.assert_array_equal(betas[0], betas[-1])
+    assert "mocap.cs.cmu.edu" in (cmu.DATA_DIR / "LICENSE_PROVENANCE.md").read_text()
