@@ -2,6 +2,7 @@
 
     actionkit figures [--list] [--only ID ...] [--force] [--out DIR] [--cache DIR]
     actionkit build-body [--preset default|full|test] [--out FILE] [--check]
+    actionkit build-cmu [--cmu-dir DIR] [--out FILE]
 
 Each subcommand is a pair of functions in :data:`COMMANDS`: one adds its
 arguments to an argparse sub-parser, one runs it and returns the exit status.
@@ -111,6 +112,36 @@ def _build_body_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _build_cmu_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--cmu-dir",
+        default=None,
+        metavar="DIR",
+        help="folder of CMU BVH clips with MANIFEST.csv "
+        "(default: $ACTIONKIT_CMU_DIR or ../shared/data/cmu)",
+    )
+    p.add_argument(
+        "--out",
+        default=None,
+        metavar="FILE",
+        help="clip file (default: the kit's packaged CMU clips)",
+    )
+    p.add_argument("--no-progress", dest="progress", action="store_false", help="no progress bar")
+
+
+def _build_cmu_run(args: argparse.Namespace) -> int:
+    from .motion import cmu
+
+    kwargs = {"progress": args.progress}
+    if args.cmu_dir:
+        kwargs["root"] = args.cmu_dir
+    if args.out:
+        kwargs["out"] = args.out
+    clips = cmu.build_cmu_dataset(**kwargs)
+    print(f"retargeted {len(clips)} CMU clips onto the kit's body")
+    return 0
+
+
 # name -> (help, add arguments, run)
 COMMANDS: dict[str, tuple[str, Callable, Callable[[argparse.Namespace], int]]] = {
     "figures": ("draw the registered figures into a folder", _figures_args, _figures_run),
@@ -118,6 +149,11 @@ COMMANDS: dict[str, tuple[str, Callable, Callable[[argparse.Namespace], int]]] =
         "build the kit's SMPL-format body from the MakeHuman assets",
         _build_body_args,
         _build_body_run,
+    ),
+    "build-cmu": (
+        "retarget the CMU motion-capture clips onto the kit's body",
+        _build_cmu_args,
+        _build_cmu_run,
     ),
 }
 

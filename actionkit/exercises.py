@@ -137,8 +137,21 @@ def check_shape_scaling(fn) -> Verdict:
     return Verdict(False, "scale each component (row) by its own standard deviation")
 
 
+def check_euler_order(answer: str, channels: str = "Zrotation Yrotation Xrotation") -> Verdict:
+    """Notebook 02: the local rotation of a BVH joint with the given rotation channels."""
+    axes = [c[0] for c in channels.split() if c.endswith("rotation")]
+    want = " @ ".join(f"R{a.lower()}" for a in axes)
+    got = " @ ".join(p.strip() for p in str(answer).replace("*", "@").split("@"))
+    if got.replace(" ", "") == want.replace(" ", ""):
+        return Verdict(True, f"{want}: intrinsic rotations compose left to right in channel order")
+    if got.replace(" ", "") == " @ ".join(reversed(want.split(" @ "))).replace(" ", ""):
+        return Verdict(False, "reversed: that is the extrinsic reading (fixed axes)")
+    return Verdict(False, f"expected a product of {', '.join(f'R{a.lower()}' for a in axes)}")
+
+
 __all__ = [
     "Verdict",
+    "check_euler_order",
     "check_merged_bone",
     "check_number",
     "check_pose_features",

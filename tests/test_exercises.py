@@ -70,3 +70,10 @@ def test_bone_and_scaling_checks():
     assert not v.ok and "N - 1" in v.message
     v = exercises.check_shape_scaling(lambda c, s, n: c * s[:, None])
     assert not v.ok and "sqrt(N - 1)" in v.message
+
+
+def test_euler_order_check():
+    assert exercises.check_euler_order("Rz @ Ry @ Rx").ok
+    v = exercises.check_euler_order("Rx @ Ry @ Rz")
+    assert not v.ok and "reversed" in v.message
+    assert exercises.check_euler_order("Ry @ Rx", "Yrotation Xrotation").ok

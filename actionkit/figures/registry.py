@@ -29,6 +29,7 @@ FIGURE_MODULES: list[str] = [
     "actionkit.figures.skeleton_figs",
     "actionkit.figures.rotation_figs",
     "actionkit.figures.body_figs",
+    "actionkit.figures.motion_figs",
 ]
 
 DEFAULT_DPI = 150
