@@ -100,6 +100,9 @@ def cmu_dir(path=None) -> Path:
 
 
 CMU_DIR = cmu_dir()
+# one clip ships with the kit (same licence), so notebook 02 can read a real BVH
+# file on a machine that has only the repository
+SAMPLE_BVH = Path(__file__).resolve().parent.parent / "data" / "cmu" / "bvh" / "walk_02_01.bvh"
 
 
 def read_manifest(root=None) -> list[dict]:
@@ -229,14 +232,24 @@ def build_cmu_dataset(out=CLIPS_FILE, *, root=None, config: RetargetConfig = Ret
     }  # fmt: skip
     with atomic_open(out.parent / MANIFEST_FILE.name, "w") as fh:
         json.dump(manifest, fh, indent=1)
-    source = (cmu_dir(root) / "LICENSE_PROVENANCE.md").read_text()
     with atomic_open(out.parent / "LICENSE_PROVENANCE.md", "w") as fh:
-        fh.write(source)
-        fh.write("\n## 5. This folder\n`cmu_clips.npz` holds all 35 clips above, retargeted "
-                 "onto the actionkit SMPL body (30 fps, one shape per subject) by "
-                 "`actionkit.motion.cmu.build_cmu_dataset`; errors per clip in `MANIFEST.json`.\n"
-                 f"{ACKNOWLEDGEMENT}\n")  # fmt: skip
+        fh.write(licence_text(root))
     return clips
+
+
+def licence_text(root=None) -> str:
+    """The CMU licence and provenance, plus what this folder holds and the acknowledgement."""
+    source = (cmu_dir(root) / "LICENSE_PROVENANCE.md").read_text()
+    return (
+        source + "\n## 5. This folder\n`cmu_clips.npz` holds all 35 clips above, retargeted "
+        "onto the actionkit SMPL body (30 fps, one shape per subject) by "
+        "`actionkit.motion.cmu.build_cmu_dataset`; errors per clip in `MANIFEST.json`.\n"
+        f"{ACKNOWLEDGEMENT}\n"
+        "\n## 6. The sample BVH file\n`bvh/walk_02_01.bvh` is an unmodified copy of "
+        "`walk/02_01.bvh` (CMU subject 2, trial 1, cgspeed BVH conversion; sha256 "
+        "b2558c5701c98f3382ae242860eebcecfce817fa53ca879bfea753a36390d2bc), shipped so that "
+        "notebook 02 can read a real BVH file without the full clip folder.\n"
+    )
 
 
 def _errors(model, pose, betas, transl, target) -> dict:
