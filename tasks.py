@@ -3,12 +3,14 @@
 
     python3 tasks.py figures   # regenerate every figure into figures/
     python3 tasks.py test      # unit tests + strict nbval over notebooks/
+    python3 tasks.py lab       # JupyterLab with live widgets (installs the extras)
 
 Each creates a virtual environment in ``.venv`` when it is missing (override
 with ``ACTIONKIT_VENV``), installs the kit into it in editable mode with its
 test extra, and reinstalls only when ``pyproject.toml`` changes. Arguments after
 the command go to ``actionkit figures`` or to pytest. ``python3 tasks.py bench``
-runs the benchmarks under ``benchmarks/``.
+runs the benchmarks under ``benchmarks/``. ``ACTIONKIT_EXTRAS`` picks the extras to
+install (default ``test``; CI adds ``browser`` for the end-to-end browser test).
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent
 VENV = Path(os.environ.get("ACTIONKIT_VENV", ROOT / ".venv"))
-EXTRAS = "test"
+EXTRAS = os.environ.get("ACTIONKIT_EXTRAS", "test")
 
 
 def _venv_python() -> Path:
@@ -35,13 +37,13 @@ def _run(cmd, **kwargs) -> int:
     return subprocess.call([str(c) for c in cmd], **kwargs)
 
 
-def ensure_env() -> Path:
+def ensure_env(extras: str = EXTRAS) -> Path:
     """Create or update the virtual environment; return its python."""
     if sys.version_info < (3, 11):  # noqa: UP036 - this script may run on any python3
         sys.exit(f"actionkit needs Python >= 3.11, this is {sys.version.split()[0]}")
     py = _venv_python()
     stamp = VENV / ".actionkit-installed"
-    want = hashlib.sha256((ROOT / "pyproject.toml").read_bytes() + EXTRAS.encode()).hexdigest()
+    want = hashlib.sha256((ROOT / "pyproject.toml").read_bytes() + extras.encode()).hexdigest()
     if py.exists() and stamp.exists() and stamp.read_text().strip() == want:
         return py
     if not py.exists():
@@ -53,17 +55,20 @@ def ensure_env() -> Path:
     quiet = ["-q"] if os.environ.get("CI") else []
     if _run([py, "-m", "pip", "install", *quiet, "--upgrade", "pip"]) != 0:
         sys.exit("pip upgrade failed")
-    if _run([py, "-m", "pip", "install", *quiet, "-e", f"{ROOT}[{EXTRAS}]"]) != 0:
+    if _run([py, "-m", "pip", "install", *quiet, "-e", f"{ROOT}[{extras}]"]) != 0:
         sys.exit("installing actionkit failed")
     stamp.write_text(want + "\n")
     return py
 
 
 def main(argv: list[str]) -> int:
-    if not argv or argv[0] not in ("figures", "test", "bench", "env"):
+    if not argv or argv[0] not in ("figures", "test", "bench", "env", "lab"):
         print(__doc__)
         return 2
     command, rest = argv[0], argv[1:]
+    if command == "lab":
+        py = ensure_env(",".join(sorted(set(EXTRAS.split(",")) | {"interactive"})))
+        return _run([py, "-m", "jupyter", "lab", str(ROOT / "notebooks"), *rest], cwd=ROOT)
     py = ensure_env()
     if command == "env":
         print(py)
@@ -75,11 +80,13 @@ def main(argv: list[str]) -> int:
         for script in sorted((ROOT / "benchmarks").glob("bench_*.py")):
             status |= _run([py, script, *rest], cwd=ROOT)
         return status
+    # notebooks under nbval show static images: the same cells give live widgets in a lab
+    env = {**os.environ, "ACTIONKIT_VIEWER": "static"}
     return _run(
         [py, "-m", "pytest", "tests", "notebooks", "--nbval", "--nbval-current-env",
          "--nbval-sanitize-with", "notebooks/sanitize.cfg", "--nbval-cell-timeout", "900",
          *rest],
-        cwd=ROOT,
+        cwd=ROOT, env=env,
     )  # fmt: skip
 
 
