@@ -138,7 +138,13 @@ def _latin1_bytes(text, encoding="latin1"):
     return text.encode("latin1")
 
 
-def _allowed_globals() -> dict[tuple[str, str], object]:
+def numpy_array_globals() -> dict[tuple[str, str], object]:
+    """The globals a pickle of plain NumPy arrays names, mapped to safe callables.
+
+    Arrays of every protocol (``_reconstruct`` builds only ``ndarray``), scalars,
+    dtypes, and the latin1 bytes trick of protocol <= 2. Shared by the restricted
+    unpicklers of this module and of :mod:`actionkit.motion.humanact12`.
+    """
     table: dict[tuple[str, str], object] = {
         ("numpy", "ndarray"): np.ndarray,
         ("numpy", "dtype"): np.dtype,
@@ -148,6 +154,11 @@ def _allowed_globals() -> dict[tuple[str, str], object]:
         table[(f"{core}.multiarray", "_reconstruct")] = _reconstruct_ndarray
         table[(f"{core}.multiarray", "scalar")] = _np_scalar
         table[(f"{core}.numeric", "_frombuffer")] = _np_frombuffer  # protocol 5 arrays
+    return table
+
+
+def _allowed_globals() -> dict[tuple[str, str], object]:
+    table = numpy_array_globals()
     for builtins in ("__builtin__", "builtins"):  # Python 2 and Python 3 names
         table[(builtins, "object")] = object
         # chumpy's state holds a set (_dirty_vars); protocol 2 pickles build it by name

@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from ..skeleton import NUM_JOINTS
-from ..smpl_io import _latin1_bytes, _np_frombuffer, _np_scalar, _reconstruct_ndarray
+from ..smpl_io import numpy_array_globals
 from .clip import MotionClip
 
 HUMANACT12_ACTIONS: tuple[str, ...] = (
@@ -42,22 +42,8 @@ class HumanAct12UnpicklingError(pickle.UnpicklingError):
     """The pickle names a global that the HumanAct12 loader does not admit."""
 
 
-def _allowed_globals() -> dict[tuple[str, str], object]:
-    # NumPy arrays (all protocols) and the latin1 bytes trick of protocol <= 2;
-    # the helpers come from smpl_io, which refuses any ndarray subclass
-    table: dict[tuple[str, str], object] = {
-        ("numpy", "ndarray"): np.ndarray,
-        ("numpy", "dtype"): np.dtype,
-        ("_codecs", "encode"): _latin1_bytes,
-    }
-    for core in ("numpy.core", "numpy._core"):  # NumPy 1 and NumPy 2 names
-        table[(f"{core}.multiarray", "_reconstruct")] = _reconstruct_ndarray
-        table[(f"{core}.multiarray", "scalar")] = _np_scalar
-        table[(f"{core}.numeric", "_frombuffer")] = _np_frombuffer
-    return table
-
-
-_ALLOWED = _allowed_globals()
+# NumPy arrays only; containers (dict, list) need no global
+_ALLOWED = numpy_array_globals()
 
 
 class _Unpickler(pickle.Unpickler):
