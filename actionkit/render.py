@@ -228,6 +228,7 @@ class _Style:
     opacity: float
     joint_radius: float  # metres
     floor: float | None  # floor height for the shadow, None for no shadow
+    antialias: bool = True  # SSAA: about 2/3 of a render's time; off for quick previews
 
 
 def _shadow(vertices, floor: float) -> np.ndarray:
@@ -266,6 +267,16 @@ def close_plotter() -> None:
         if _PLOTTER is not None:
             _PLOTTER.close()
             _PLOTTER = None
+
+
+def _set_antialias(pl, on: bool) -> None:
+    """Switch the shared plotter's SSAA, only when it changes (switching costs a pass)."""
+    if getattr(pl, "_actionkit_ssaa", True) != on:
+        if on:
+            pl.enable_anti_aliasing("ssaa")
+        else:
+            pl.disable_anti_aliasing()
+        pl._actionkit_ssaa = on
 
 
 def _plotter(window_size):
@@ -334,6 +345,7 @@ def _render_pyvista(
         _BUSY.append(True)
         pl = _plotter(style.window_size)
         pl.set_background(tuple(style.background))
+        _set_antialias(pl, style.antialias)
         actors, skeleton = [], []
         mesh = shadow = None
         joints = iter(joints) if joints is not None else None
@@ -620,6 +632,7 @@ def _job(
     joint_radius: float | None = None,
     joint_colors=None,
     backend: str | None = None,
+    antialias: bool = True,
 ) -> _Job:
     """Check and gather a render's inputs; ``vertices`` is ``[V, 3]`` or ``[T, V, 3]``."""
     v = np.asarray(vertices, np.float64)
@@ -666,6 +679,7 @@ def _job(
         opacity=float(show_mesh_opacity),
         joint_radius=float(joint_radius),
         floor=None if floor is False or floor is None else float(floor),
+        antialias=bool(antialias),
     )
     return _Job(v, faces, colors, joints, parents, joint_colors, style, projection, bounds,
                 float(margin), _choose_backend(backend, (w, h)))  # fmt: skip
@@ -692,6 +706,7 @@ def render_mesh(
     joint_radius: float | None = None,
     joint_colors=None,
     backend: str | None = None,
+    antialias: bool = True,
 ) -> np.ndarray:
     """Render one mesh, optionally with its skeleton: ``[H, W, 3]`` uint8.
 
@@ -722,12 +737,15 @@ def render_mesh(
       joint_radius: sphere radius in metres (default 1.5% of the body's height).
       joint_colors: ``[J, 3]`` or one colour for joints and bones (a bone takes its child's).
       backend: ``"pyvista"``, ``"matplotlib"`` or ``None``: pyvista where it works.
+      antialias: supersampling (default on). It is about two thirds of a render's
+        time; a live view turns it off while the camera is dragged.
     """
     job = _job(
         vertices, faces, colors=colors, joints=joints, parents=parents,
         show_mesh_opacity=show_mesh_opacity, window_size=window_size, background=background,
         color=color, cmap=cmap, clim=clim, projection=projection, bounds=bounds, margin=margin,
         floor=floor, joint_radius=joint_radius, joint_colors=joint_colors, backend=backend,
+        antialias=antialias,
     )  # fmt: skip
     if len(job.vertices) != 1:
         raise ValueError(f"vertices: expected [V, 3], got {np.shape(vertices)}")

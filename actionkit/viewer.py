@@ -269,8 +269,10 @@ class _Viewport:
         kw = frame.render_kwargs(self.view, self.window_size, self.zoom)
         if self.show_joints:
             kw.update(joints=joints, parents=SMPL_PARENTS)
+        # while the camera is dragged, skip supersampling (3x faster); the release redraws
         return render.render_mesh(vertices, self.faces, view=self.view, backend=_backend(),
-                                  window_size=self.window_size, **kw)  # fmt: skip
+                                  window_size=self.window_size, antialias=self._drag is None,
+                                  **kw)  # fmt: skip
 
     def _push(self, k: int, image) -> None:
         """Send ``image`` to panel ``k``'s widget, if the widgets exist."""
@@ -306,7 +308,9 @@ class _Viewport:
         if kind == "mousedown":
             self._drag = (event["clientX"], event["clientY"], self.azimuth, self.elevation)
         elif kind in ("mouseup", "mouseleave"):
-            self._drag = None
+            if self._drag is not None:
+                self._drag = None
+                self._redraw()  # the full-quality image once the drag ends
         elif kind == "mousemove" and self._drag is not None and event.get("buttons", 1):
             x0, y0, az0, el0 = self._drag
             dx, dy = event["clientX"] - x0, event["clientY"] - y0

@@ -51,12 +51,22 @@ def main() -> None:
         np.asarray(v)  # the update copies the vertices to numpy too
         forward.append(time.perf_counter() - t0)
 
-    (fm, f90), (pm, p90) = percentiles(full), percentiles(forward)
+    # a camera drag: each mouse move re-renders without supersampling
+    drag = []
+    view._on_mouse({"type": "mousedown", "clientX": 0, "clientY": 0})
+    for k in range(args.updates):
+        t0 = time.perf_counter()
+        view._on_mouse({"type": "mousemove", "clientX": 3 * k, "clientY": 0, "buttons": 1})
+        drag.append(time.perf_counter() - t0)
+    view._on_mouse({"type": "mouseup"})
+
+    (fm, f90), (pm, p90), (dm, d90) = percentiles(full), percentiles(forward), percentiles(drag)
     print(f"backend: {'pyvista' if ok else 'matplotlib'} ({reason})")
     w, h = args.size
     print(f"{model.num_vertices} vertices, {w}x{h} px, {args.updates} updates")
     print(f"update (forward + render + PNG): median {fm:6.1f} ms   p90 {f90:6.1f} ms")
     print(f"forward pass alone:              median {pm:6.2f} ms   p90 {p90:6.2f} ms")
+    print(f"drag step (render without SSAA + PNG): median {dm:6.1f} ms   p90 {d90:6.1f} ms")
     print(f"update / forward: {fm / pm:.0f}x (the render is the cost)")
 
 

@@ -123,6 +123,17 @@ def test_deterministic_and_no_leaks(body):
 
 
 @needs_pyvista
+def test_antialias_off_is_a_cheaper_preview(body):
+    smooth = render.render_mesh(*body, window_size=SIZE)
+    rough = render.render_mesh(*body, window_size=SIZE, antialias=False)
+    assert rough.shape == smooth.shape and not np.array_equal(rough, smooth)
+    # the same silhouette, only the edges differ
+    a, b = silhouette(smooth), silhouette(rough)
+    assert (a ^ b).mean() < 0.03 and b.mean() > 0.05  # measured 1.5 %: edge pixels
+    assert np.array_equal(render.render_mesh(*body, window_size=SIZE), smooth)  # switched back
+
+
+@needs_pyvista
 def test_bounds_give_one_scale(body):
     v, f = body
     bounds = np.array([[-0.5, 0, -0.5], [0.5, 1.8, 0.5]])

@@ -149,7 +149,12 @@ def test_drag_turns_the_camera(body):
     view._on_mouse({"type": "mousemove", "clientX": 70, "clientY": 10, "buttons": 1})
     assert view.azimuth == pytest.approx(360 - 60 * viewer.DRAG_DEG_PER_PX)
     assert (view.image != img).any()
+    dragged = view.image.copy()  # drawn without supersampling while dragging
     view._on_mouse({"type": "mouseup"})
+    released = view.image.copy()  # the release redraws at full quality
+    assert not np.array_equal(dragged, released)
+    still = viewer.BodyView(body, window_size=SIZE, view=view.view)
+    np.testing.assert_array_equal(released, still.image)
     view._on_mouse({"type": "mousemove", "clientX": 200, "clientY": 10, "buttons": 0})
     assert view.azimuth == pytest.approx(360 - 60 * viewer.DRAG_DEG_PER_PX)  # not dragging
 
