@@ -19,14 +19,9 @@ CMU_DATA = Path(__file__).resolve().parent.parent / "data" / "cmu"
 
 def clip_vertices(model, clip, *, stride: int = 1) -> np.ndarray:
     """``[T', V, 3]`` posed vertices of a MotionClip (every ``stride``-th frame)."""
-    import jax
+    from ..viewer import clip_vertices as posed  # chunked: one compile for every clip length
 
-    from ..body_model import smpl_forward
-
-    pose = clip.pose[::stride]
-    transl = clip.transl[::stride]
-    out = jax.jit(smpl_forward)(model, pose, clip.betas, transl)
-    return np.asarray(out.vertices)
+    return posed(model, clip)[0][::stride]
 
 
 def draw_filmstrips(fig: Figure, model, clips, *, frames: int = 5, view="side", window=(180, 260)):

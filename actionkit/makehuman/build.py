@@ -31,7 +31,7 @@ import numpy as np
 from ..skeleton import NUM_JOINTS, SMPL_JOINT_NAMES, SMPL_PARENTS
 from . import assets, macro
 from .assets import mesh_to_blender
-from .rig import blender_to_mesh_metres, euler_xyz, pose_bones
+from .rig import blender_to_mesh_metres, euler_xyz, pose_bones, skin_vertices
 
 BODY_DIR = Path(__file__).resolve().parent.parent / "data" / "body"
 BODY_FILE = BODY_DIR / "actionkit_body.npz"
@@ -121,10 +121,7 @@ def tpose_body(vertices, mesh, rig, weights, tpose):
         {b: rig[b].roll for b in bones},
         {b: euler_xyz(r) for b, r in tpose.items()},
     )
-    body = blender[mesh.body_vertices]
-    transforms = np.stack([skins[b] for b in bones])
-    blended = np.einsum("nb,bij->nij", weights, transforms[:, :3, :])
-    posed = np.einsum("nij,nj->ni", blended[:, :, :3], body) + blended[:, :, 3]
+    posed = skin_vertices(blender[mesh.body_vertices], weights, np.stack([skins[b] for b in bones]))
     joints = np.stack(
         [skins[SMPL_FROM_CMU[n][0]][:3, :3] @ heads[SMPL_FROM_CMU[n][0]]
          + skins[SMPL_FROM_CMU[n][0]][:3, 3] for n in SMPL_JOINT_NAMES]
