@@ -90,21 +90,26 @@ class SMPLModel:
     def from_arrays(cls, arrays, dtype=jnp.float32) -> SMPLModel:
         """Build a model from arrays in the SMPL file layout (see ``MODEL_KEYS``).
 
-        ``arrays`` maps key to array; ``J_regressor`` may be scipy-sparse. Extra
-        keys (``J``, ``bs_type``, ...) are ignored. Raises :class:`ModelFormatError`
-        naming the key, the expected and the received shape.
+        ``arrays`` maps key to a NumPy / JAX array; ``J_regressor`` may be
+        scipy-sparse. Extra keys (``J``, ``bs_type``, ...) are ignored. Raises
+        :class:`ModelFormatError` naming the key, the expected and the received
+        shape or value (see :func:`validate_model_arrays`).
         """
         arrays = dict(arrays)
-        if hasattr(arrays.get("J_regressor"), "toarray"):  # scipy.sparse
-            arrays["J_regressor"] = arrays["J_regressor"].toarray()
-        arrays = {k: np.asarray(arrays[k]) if k in arrays else None for k in MODEL_KEYS}
-        validate_model_arrays(arrays)
-        kintree = arrays["kintree_table"].astype(np.int64)
-        parents = np.where(kintree[0] == ROOT_PARENT_IN_FILE, -1, kintree[0])
-        try:
-            parents = validate_parents(parents.tolist(), NUM_JOINTS)
-        except ValueError as err:
-            raise ModelFormatError(f"kintree_table: {err}") from None
+        for key in MODEL_KEYS:
+            value = arrays.get(key)
+            if value is None or hasattr(value, "toarray"):
+                continue  # missing: reported below; sparse: densified once its shape is checked
+            if not isinstance(value, np.ndarray | jax.Array):
+                # lists are not converted: a nested list from a file can be a bomb
+                raise ModelFormatError(f"{key}: expected an array, got {type(value).__name__}")
+            arrays[key] = np.asarray(value)
+        validate_model_layout(arrays)
+        if hasattr(arrays["J_regressor"], "toarray"):  # scipy.sparse, size checked above
+            arrays["J_regressor"] = np.asarray(arrays["J_regressor"].toarray())
+        arrays = {k: arrays[k] for k in MODEL_KEYS}
+        validate_model_values(arrays, dtype)
+        parents = _parents_from_kintree(arrays["kintree_table"])
         as_float = lambda k: jnp.asarray(arrays[k], dtype=dtype)  # noqa: E731
         return cls(
             v_template=as_float("v_template"),
@@ -130,39 +135,121 @@ class SMPLModel:
         }
 
 
-def validate_model_arrays(arrays) -> None:
-    """Check keys, shapes and dtypes against the SMPL layout; raise ModelFormatError."""
+# limits on what a model file may declare, checked before its arrays are read
+MAX_VERTICES = 500_000  # SMPL has 6,890 vertices, SMPL-X 10,475, the kit's full body 13,380
+MAX_BETAS = 1_000  # SMPL-X has 400 shape and expression coefficients
+MAX_FACES = 2 * MAX_VERTICES
+_FLOAT_KEYS = ("v_template", "shapedirs", "posedirs", "J_regressor", "weights")
+_LIMITS = {"V": MAX_VERTICES, "S": MAX_BETAS, "F": MAX_FACES}
+_MINIMA = {"V": 1, "S": 1, "F": 0}  # a model may have no faces (joints only), not no vertices
+_SYMBOL_NAMES = {"V": "vertices", "S": "shape components", "F": "faces"}
+
+
+def validate_model_layout(arrays) -> dict[str, int]:
+    """Check keys, dtypes and shapes against the SMPL layout; return ``{V, S, F}``.
+
+    ``arrays`` maps key to anything with ``.shape`` and ``.dtype`` (arrays,
+    sparse matrices, or the headers of an unread ``.npz``), so a file can be
+    checked before its data is read. Raises :class:`ModelFormatError` naming
+    the key, the expected and the received shape, or the limit.
+    """
     sizes: dict[str, tuple[int, str]] = {}  # symbol -> (size, key that fixed it)
     for key, spec in MODEL_KEYS.items():
         a = arrays.get(key)
         if a is None:
             raise ModelFormatError(f"{key}: missing; an SMPL model needs {sorted(MODEL_KEYS)}")
         want = "[" + ", ".join(str(d) for d in spec) + "]"
-        if not (np.issubdtype(a.dtype, np.number) or a.dtype == bool):
-            raise ModelFormatError(f"{key}: expected a numeric array, got dtype {a.dtype}")
-        if a.ndim != len(spec):
-            raise ModelFormatError(f"{key}: expected shape {want}, got {a.shape}")
-        for axis, (dim, got) in enumerate(zip(spec, a.shape)):
+        dtype, shape = np.dtype(a.dtype), tuple(a.shape)
+        if dtype.kind not in "biuf":
+            raise ModelFormatError(
+                f"{key}: expected a real numeric array, got dtype {dtype}"
+                + (" (complex values have no meaning in a body model)" if dtype.kind == "c" else "")
+            )
+        if len(shape) != len(spec):
+            raise ModelFormatError(f"{key}: expected shape {want}, got {shape}")
+        for axis, (dim, got) in enumerate(zip(spec, shape)):
             if isinstance(dim, int) and got != dim:
                 what = "joints" if dim == NUM_JOINTS else "entries"
                 raise ModelFormatError(
-                    f"{key}: expected shape {want} ({dim} {what} on axis {axis}), got {a.shape}"
+                    f"{key}: expected shape {want} ({dim} {what} on axis {axis}), got {shape}"
                 )
             if isinstance(dim, str):
                 if dim in sizes and sizes[dim][0] != got:
                     raise ModelFormatError(
                         f"{key}: expected shape {want} with {dim} = {sizes[dim][0]} "
-                        f"(from {sizes[dim][1]}), got {a.shape}"
+                        f"(from {sizes[dim][1]}), got {shape}"
+                    )
+                if not _MINIMA[dim] <= got <= _LIMITS[dim]:
+                    raise ModelFormatError(
+                        f"{key}: expected shape {want} with {_MINIMA[dim]} <= {dim} <= "
+                        f"{_LIMITS[dim]} {_SYMBOL_NAMES[dim]}, got {shape}"
                     )
                 sizes.setdefault(dim, (got, key))
-    faces = arrays["f"]
-    if not np.issubdtype(faces.dtype, np.integer):
-        raise ModelFormatError(f"f: expected integer vertex indices, got dtype {faces.dtype}")
-    num_v = sizes["V"][0]
+    if np.dtype(arrays["f"].dtype).kind not in "iu":
+        raise ModelFormatError(f"f: expected integer vertex indices, got dtype {arrays['f'].dtype}")
+    return {k: v for k, (v, _) in sizes.items()}
+
+
+def validate_model_values(arrays, dtype=jnp.float32) -> None:
+    """Check the values of a layout-checked model: finite floats that ``dtype``
+    can hold, integral ``kintree_table`` forming a tree, faces within range."""
+    limit = float(np.finfo(dtype).max)
+    for key in _FLOAT_KEYS:
+        a = np.asarray(arrays[key])
+        if a.dtype.kind == "f":
+            bad = ~np.isfinite(a)
+            if bad.any():
+                where = tuple(int(i) for i in np.argwhere(bad)[0])
+                raise ModelFormatError(f"{key}: expected finite values, got {a[where]} at {where}")
+        big = float(np.abs(a).max(initial=0))
+        if big > limit:
+            raise ModelFormatError(
+                f"{key}: values up to {big:.3g} do not fit {np.dtype(dtype).name} "
+                f"(max {limit:.3g}); load with a wider dtype"
+            )
+    tree = np.asarray(arrays["kintree_table"])
+    if tree.dtype.kind == "f":
+        frac = ~np.isfinite(tree) | (tree != np.round(tree))
+        if frac.any():
+            where = tuple(int(i) for i in np.argwhere(frac)[0])
+            raise ModelFormatError(
+                f"kintree_table: expected integer joint indices, got {tree[where]} at {where}"
+            )
+    elif tree.dtype.kind not in "iu":
+        raise ModelFormatError(f"kintree_table: expected integers, got dtype {tree.dtype}")
+    ids = tree[1].astype(np.float64)
+    if not np.array_equal(ids, np.arange(NUM_JOINTS)):
+        raise ModelFormatError(
+            f"kintree_table[1]: expected the joint ids 0..{NUM_JOINTS - 1} in order, "
+            f"got {ids.astype(np.int64).tolist()}"
+        )
+    _parents_from_kintree(tree)
+    faces = np.asarray(arrays["f"])
+    num_v = arrays["v_template"].shape[0]
     if faces.size and (faces.min() < 0 or faces.max() >= num_v):
         raise ModelFormatError(
             f"f: expected vertex indices in [0, {num_v}), got [{faces.min()}, {faces.max()}]"
         )
+
+
+def validate_model_arrays(arrays, dtype=jnp.float32) -> None:
+    """Check a model's arrays: layout (:func:`validate_model_layout`) then values
+    (:func:`validate_model_values`); raise :class:`ModelFormatError`."""
+    validate_model_layout(arrays)
+    dense = dict(arrays)
+    if hasattr(dense["J_regressor"], "toarray"):
+        dense["J_regressor"] = dense["J_regressor"].toarray()
+    validate_model_values(dense, dtype)
+
+
+def _parents_from_kintree(tree) -> tuple[int, ...]:
+    """Row 0 of ``kintree_table`` as parent indices; the root is ``2**32 - 1`` or ``-1``."""
+    row = np.asarray(tree)[0].astype(np.float64)  # exact for these integers
+    parents = np.where((row == ROOT_PARENT_IN_FILE) | (row == -1), -1, row).astype(np.int64)
+    try:
+        return validate_parents(parents.tolist(), NUM_JOINTS)
+    except ValueError as err:
+        raise ModelFormatError(f"kintree_table: {err}") from None
 
 
 class SMPLOutput(NamedTuple):

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import errno
 import pickle
-import zipfile
 from pathlib import Path
 
 import jax.numpy as jnp
@@ -27,7 +26,21 @@ import numpy as np
 import scipy.sparse
 
 from ._io import atomic_open
-from .body_model import ModelFormatError, SMPLModel
+from .body_model import (
+    MODEL_KEYS,
+    ModelFormatError,
+    SMPLModel,
+    validate_model_arrays,
+    validate_model_layout,
+)
+from .safe_npz import NpzReader
+from .safe_pickle import (
+    RestrictedUnpickler,
+    StandIn,
+    container_globals,
+    numpy_array_globals,
+    restricted_load,
+)
 
 __all__ = [
     "SUFFIXES",
@@ -41,42 +54,19 @@ SUFFIXES = (".npz", ".pkl")
 PICKLE_PROTOCOL = 2  # what the official files use; readable by any Python
 
 
-class SMPLUnpicklingError(pickle.UnpicklingError):
-    """A ``.pkl`` model file names a global that the SMPL loader does not admit."""
+class SMPLUnpicklingError(pickle.UnpicklingError, ValueError):
+    """A ``.pkl`` model file names a global, or holds content, that the SMPL loader does
+    not admit (also a ``ValueError``: a bad file, like every loader error)."""
 
 
 # --- stand-ins: what the unpickler builds instead of foreign objects --------------
 
 
-class _StandIn:
-    """Inert placeholder for a pickled object of an admitted foreign class.
-
-    It runs nothing: it only records the constructor arguments and the pickled
-    state, which are turned into NumPy / SciPy objects after unpickling.
-    """
-
-    source = "?"  # "module.name" of the class it stands for; set per subclass
-
-    def __new__(cls, *args, **kwargs):
-        obj = object.__new__(cls)
-        obj.args, obj.state = args, None
-        return obj
-
-    def __init__(self, *args, **kwargs):  # pickle's REDUCE may call cls(*args)
-        pass
-
-    def __setstate__(self, state):  # pickle's BUILD: keep the state, apply nothing
-        self.state = state
-
-    def __repr__(self):
-        return f"<stand-in for {self.source}>"
-
-
-class _ChumpyStandIn(_StandIn):
+class _ChumpyStandIn(StandIn):
     """Stands for any chumpy class; a plain ``Ch`` keeps its array in ``state['x']``."""
 
 
-class _SparseStandIn(_StandIn):
+class _SparseStandIn(StandIn):
     """Stands for a scipy.sparse matrix; its state holds ``data``, ``indices``, ..."""
 
     format = "?"  # "csc", "csr" or "coo"
@@ -90,128 +80,42 @@ _SPARSE_CLASSES = {
     for fmt in ("csc", "csr", "coo")
     for kind in ("matrix", "array")
 }
+MAX_SPARSE_DENSE = 2**28  # elements of a sparse matrix once densified (24 x 10^7 joints x V)
 
-
-# --- the callables a model pickle may name -----------------------------------------
-
-# NumPy's own reconstructors, asked from NumPy itself: this finds them in
-# numpy._core (NumPy 2) or numpy.core (NumPy 1) without importing numpy.core,
-# which warns under NumPy 2.
-_np_reconstruct = np.ndarray.__reduce__(np.zeros(1))[0]
-_np_scalar = np.float64(0).__reduce__()[0]
-_np_frombuffer = np.zeros(1).__reduce_ex__(5)[0]
-
-
-def _reconstruct_ndarray(subtype, shape, dtype):
-    # the only array class a model pickle can name is ndarray; refuse anything else
-    if subtype is not np.ndarray:
-        raise SMPLUnpicklingError(f"numpy _reconstruct: expected numpy.ndarray, got {subtype!r}")
-    return _np_reconstruct(subtype, shape, dtype)
-
-
-def _reconstructor(cls, base, state):
-    """``copyreg._reconstructor`` limited to ``object.__new__`` of stand-ins.
-
-    Protocol 0/1 pickles build plain-class instances with it; the real one calls
-    ``base.__init__(obj, state)`` for any base, which could run code.
-    """
-    ok_cls = cls is object or (isinstance(cls, type) and issubclass(cls, _StandIn))
-    if not (ok_cls and base is object and state is None):
-        raise SMPLUnpicklingError(
-            f"copyreg._reconstructor: only builds stand-ins from object, got "
-            f"cls={cls!r}, base={base!r}, state={type(state).__name__}"
-        )
-    return cls.__new__(cls)
-
-
-def _latin1_bytes(text, encoding="latin1"):
-    # Python 3 writes bytes (the raw data of arrays) into protocol <= 2 pickles
-    # as _codecs.encode(str, "latin1"); admit exactly that call
-    if (
-        not (isinstance(text, str) and isinstance(encoding, str))
-        or encoding.lower().replace("-", "") != "latin1"
-    ):
-        raise SMPLUnpicklingError(
-            f"_codecs.encode: only encodes text to latin1 bytes, got {type(text).__name__}, "
-            f"{encoding!r}"
-        )
-    return text.encode("latin1")
-
-
-def numpy_array_globals() -> dict[tuple[str, str], object]:
-    """The globals a pickle of plain NumPy arrays names, mapped to safe callables.
-
-    Arrays of every protocol (``_reconstruct`` builds only ``ndarray``), scalars,
-    dtypes, and the latin1 bytes trick of protocol <= 2. Shared by the restricted
-    unpicklers of this module and of :mod:`actionkit.motion.humanact12`.
-    """
-    table: dict[tuple[str, str], object] = {
-        ("numpy", "ndarray"): np.ndarray,
-        ("numpy", "dtype"): np.dtype,
-        ("_codecs", "encode"): _latin1_bytes,
-    }
-    for core in ("numpy.core", "numpy._core"):  # NumPy 1 and NumPy 2 names
-        table[(f"{core}.multiarray", "_reconstruct")] = _reconstruct_ndarray
-        table[(f"{core}.multiarray", "scalar")] = _np_scalar
-        table[(f"{core}.numeric", "_frombuffer")] = _np_frombuffer  # protocol 5 arrays
-    return table
-
-
-def _allowed_globals() -> dict[tuple[str, str], object]:
-    table = numpy_array_globals()
-    for builtins in ("__builtin__", "builtins"):  # Python 2 and Python 3 names
-        table[(builtins, "object")] = object
-        # chumpy's state holds a set (_dirty_vars); protocol 2 pickles build it by name
-        table[(builtins, "set")] = set
-        table[(builtins, "frozenset")] = frozenset
-    for copyreg in ("copy_reg", "copyreg"):
-        table[(copyreg, "_reconstructor")] = _reconstructor
-    return table
-
-
-_ALLOWED_GLOBALS = _allowed_globals()
+_ALLOWED_GLOBALS = {**numpy_array_globals(), **container_globals()}
 _ALLOWED_TEXT = (
-    "NumPy arrays and dtypes, scipy.sparse csc/csr/coo matrices, chumpy objects "
+    "NumPy arrays of numeric dtypes, scipy.sparse csc/csr/coo matrices, chumpy objects "
     "(read as inert stand-ins), copyreg._reconstructor, object, set and frozenset"
 )
 
 
-class _SMPLUnpickler(pickle.Unpickler):
-    """Unpickler for SMPL model files that resolves only admitted globals.
+class _SMPLUnpickler(RestrictedUnpickler):
+    """The restricted unpickler (:mod:`actionkit.safe_pickle`) plus inert stand-ins
+    for chumpy classes and scipy.sparse matrices; nothing is imported, chumpy included."""
 
-    Every global a pickle names (``GLOBAL``, ``STACK_GLOBAL``, extension codes)
-    goes through :meth:`find_class`, so the objects below are all a file can
-    call: nothing is imported, chumpy included.
-    """
+    refused_error = SMPLUnpicklingError
+    format_error = ModelFormatError
+    allowed_text = _ALLOWED_TEXT
 
-    def __init__(self, file, path):
-        super().__init__(file, encoding="latin1")  # Python 2 str -> latin1 keeps bytes
-        self._path = path
+    def __init__(self, *args):
+        super().__init__(*args)
         self._stand_ins: dict[tuple[str, str], type] = {}
 
-    def find_class(self, module, name):
+    def find_stand_in(self, module, name):
         key = (module, name)
-        if key in _ALLOWED_GLOBALS:
-            return _ALLOWED_GLOBALS[key]
         is_chumpy = module == "chumpy" or module.startswith("chumpy.")
         is_sparse = (module == "scipy.sparse" or module.startswith("scipy.sparse.")) and (
             name in _SPARSE_CLASSES
         )
-        if is_chumpy or is_sparse:
-            if key not in self._stand_ins:
-                attrs = {"source": f"{module}.{name}"}
-                if is_sparse:
-                    attrs["format"], attrs["array_api"] = _SPARSE_CLASSES[name]
-                base = _ChumpyStandIn if is_chumpy else _SparseStandIn
-                self._stand_ins[key] = type(f"StandIn_{name}", (base,), attrs)
-            return self._stand_ins[key]
-        raise SMPLUnpicklingError(
-            f"{self._path}: refused to load {module}.{name} from the pickle; an SMPL "
-            f"model file may only hold {_ALLOWED_TEXT}"
-        )
-
-    def persistent_load(self, pid):
-        raise SMPLUnpicklingError(f"{self._path}: refused a persistent id; model files have none")
+        if not (is_chumpy or is_sparse):
+            return None
+        if key not in self._stand_ins:
+            attrs = {"source": f"{module}.{name}"}
+            if is_sparse:
+                attrs["format"], attrs["array_api"] = _SPARSE_CLASSES[name]
+            base = _ChumpyStandIn if is_chumpy else _SparseStandIn
+            self._stand_ins[key] = type(f"StandIn_{name}", (base,), attrs)
+        return self._stand_ins[key]
 
 
 # --- stand-ins -> arrays -----------------------------------------------------------
@@ -242,16 +146,39 @@ def _chumpy_to_array(obj, path, key) -> np.ndarray:
         if "x" not in state:
             raise ModelFormatError(
                 f"{path}: {key}: a chumpy {obj.source} object without an array under 'x' "
-                f"(state keys {sorted(map(str, state))}); only plain chumpy.Ch arrays can "
-                "be read without chumpy: convert the file where chumpy works"
+                f"(state keys {sorted(map(str, state))[:20]}); only plain chumpy.Ch arrays "
+                "can be read without chumpy: convert the file where chumpy works"
             )
         obj = state["x"]
+        if isinstance(obj, np.ndarray):
+            return obj
         if not isinstance(obj, _ChumpyStandIn):
-            return np.asarray(obj)
+            raise ModelFormatError(
+                f"{path}: {key}: expected a NumPy array under a chumpy object's 'x', "
+                f"got {type(obj).__name__}"
+            )
     raise ModelFormatError(f"{path}: {key}: chumpy objects nested too deep under 'x'")
 
 
+def _index_array(value, path, key, part) -> np.ndarray:
+    if not (isinstance(value, np.ndarray) and value.ndim == 1 and value.dtype.kind in "iu"):
+        got = (
+            f"{value.dtype} {value.shape}"
+            if isinstance(value, np.ndarray)
+            else type(value).__name__
+        )
+        raise ModelFormatError(
+            f"{path}: {key}: sparse {part}: expected a 1-D integer array, got {got}"
+        )
+    return value.astype(np.int64)
+
+
 def _sparse_to_matrix(obj, path, key):
+    """Rebuild a pickled scipy.sparse matrix after checking its structure and bounds.
+
+    scipy's constructors do not check index bounds, and ``toarray()`` then writes
+    out of bounds: every index is checked here first.
+    """
     state = _state_dict(obj, path, key)
     shape = state.get("_shape", state.get("shape"))  # '_shape' since scipy 0.14
     need = ("data", "indices", "indptr") if obj.format != "coo" else ("data",)
@@ -261,20 +188,43 @@ def _sparse_to_matrix(obj, path, key):
     if missing:
         raise ModelFormatError(
             f"{path}: {key}: pickled {obj.source} lacks {missing} "
-            f"(state keys {sorted(map(str, state))})"
+            f"(state keys {sorted(map(str, state))[:20]})"
         )
+    fail = lambda what: ModelFormatError(f"{path}: {key}: pickled {obj.source}: {what}")  # noqa: E731
+    if not (isinstance(shape, tuple | list) and len(shape) == 2
+            and all(type(n) is int and n >= 0 for n in shape)):  # fmt: skip
+        raise fail(f"expected a shape of two non-negative ints, got {type(shape).__name__}")
+    rows, cols = shape
+    if rows * cols > MAX_SPARSE_DENSE:
+        raise fail(
+            f"shape {rows} x {cols} is over the limit of {MAX_SPARSE_DENSE} elements once dense"
+        )
+    data = state["data"]
+    if not (isinstance(data, np.ndarray) and data.ndim == 1 and data.dtype.kind in "biuf"):
+        raise fail("data: expected a 1-D numeric array")
     cls = getattr(scipy.sparse, f"{obj.format}_{'array' if obj.array_api else 'matrix'}")
-    try:
-        shape = tuple(int(n) for n in shape)
-        data = np.asarray(state["data"])
-        if obj.format == "coo":
-            row, col = state["coords"] if "coords" in state else (state["row"], state["col"])
-            return cls((data, (np.asarray(row), np.asarray(col))), shape=shape)
-        return cls((data, np.asarray(state["indices"]), np.asarray(state["indptr"])), shape=shape)
-    except (ValueError, TypeError) as err:
-        raise ModelFormatError(
-            f"{path}: {key}: pickled {obj.source} is inconsistent: {err}"
-        ) from None
+    if obj.format == "coo":
+        row, col = state["coords"] if "coords" in state else (state["row"], state["col"])
+        row = _index_array(row, path, key, "row")
+        col = _index_array(col, path, key, "col")
+        if not len(row) == len(col) == len(data):
+            raise fail(f"row, col and data differ in length ({len(row)}, {len(col)}, {len(data)})")
+        for name, idx, n in (("row", row, rows), ("col", col, cols)):
+            if idx.size and (idx.min() < 0 or idx.max() >= n):
+                raise fail(f"{name} indices expected in [0, {n}), got [{idx.min()}, {idx.max()}]")
+        return cls((data, (row, col)), shape=(rows, cols))
+    indices = _index_array(state["indices"], path, key, "indices")
+    indptr = _index_array(state["indptr"], path, key, "indptr")
+    major, minor = (cols, rows) if obj.format == "csc" else (rows, cols)
+    if len(indptr) != major + 1:
+        raise fail(f"indptr: expected {major + 1} entries, got {len(indptr)}")
+    if indptr[0] != 0 or np.any(np.diff(indptr) < 0) or indptr[-1] != len(indices):
+        raise fail(f"indptr: expected 0 ... {len(indices)}, non-decreasing")
+    if len(data) != len(indices):
+        raise fail(f"data and indices differ in length ({len(data)}, {len(indices)})")
+    if indices.size and (indices.min() < 0 or indices.max() >= minor):
+        raise fail(f"indices expected in [0, {minor}), got [{indices.min()}, {indices.max()}]")
+    return cls((data, indices, indptr), shape=(rows, cols))
 
 
 def _resolve(value, path, key):
@@ -282,73 +232,60 @@ def _resolve(value, path, key):
         return _chumpy_to_array(value, path, key)
     if isinstance(value, _SparseStandIn):
         return _sparse_to_matrix(value, path, key)
+    if isinstance(value, StandIn):  # an array or dtype whose state never came
+        raise ModelFormatError(f"{path}: {key}: a {value.source} without its data")
     return value
 
 
 # --- reading -----------------------------------------------------------------------
 
 
-def _read_npz(path: Path) -> dict:
-    try:
-        npz = np.load(path, allow_pickle=False)  # no pickled objects: no code runs
-    except (ValueError, OSError, EOFError, zipfile.BadZipFile) as err:
-        raise ModelFormatError(
-            f"{path}: expected an .npz archive of SMPL arrays, could not read it ({err})"
-        ) from None
-    if not isinstance(npz, np.lib.npyio.NpzFile):  # a bare .npy renamed to .npz
-        raise ModelFormatError(
-            f"{path}: expected an .npz archive of SMPL arrays, got a single {type(npz).__name__}"
-        )
-    with npz:
-        arrays = {}
-        for key in npz.files:
+def _read_npz(path: Path, keys) -> dict:
+    """Only ``keys`` are read (all members for ``None``), each header checked first;
+    for a model (``keys`` covering MODEL_KEYS) the whole layout is checked before any data."""
+    with NpzReader(path, error=ModelFormatError) as npz:
+        if not npz.keys:  # e.g. a bare .npy renamed to .npz (not a zip at all fails above)
+            raise ModelFormatError(f"{path}: expected an .npz archive of SMPL arrays, it has none")
+        wanted = npz.keys if keys is None else [k for k in keys if k in npz]
+        headers = {k: npz.header(k) for k in wanted}
+        if set(MODEL_KEYS) <= set(keys or ()):
             try:
-                arrays[key] = npz[key]
-            except (ValueError, OSError, zipfile.BadZipFile) as err:
-                raise ModelFormatError(f"{path}: {key}: could not read the array ({err})") from None
-    return arrays
+                validate_model_layout(headers)
+            except ModelFormatError as err:
+                raise ModelFormatError(f"{path}: {err}") from None
+        return {k: npz.read(k) for k in wanted}
 
 
-# what garbage bytes make the unpickler raise (besides our refusals)
-_NOT_A_PICKLE = (
-    pickle.UnpicklingError, EOFError, ValueError, TypeError, KeyError, IndexError,
-    AttributeError, OverflowError, RecursionError, MemoryError,
-)  # fmt: skip
-
-
-def _read_pkl(path: Path) -> dict:
-    with open(path, "rb") as fh:
-        try:
-            obj = _SMPLUnpickler(fh, path).load()
-        except SMPLUnpicklingError as err:
-            if str(path) in str(err):
-                raise
-            raise SMPLUnpicklingError(f"{path}: {err}") from None
-        except _NOT_A_PICKLE as err:  # truncated, or not a pickle at all
-            raise ModelFormatError(
-                f"{path}: expected a pickled dict of SMPL arrays, could not unpickle it "
-                f"({type(err).__name__}: {err})"
-            ) from None
+def _read_pkl(path: Path, keys) -> dict:
+    obj = restricted_load(path, _SMPLUnpickler, _ALLOWED_GLOBALS, "a pickled dict of SMPL arrays")
     if not isinstance(obj, dict):
         raise ModelFormatError(
             f"{path}: expected a pickled dict of SMPL arrays, got a {type(obj).__name__}"
         )
-    return {key: _resolve(value, path, key) for key, value in obj.items()}
+    wanted = obj if keys is None else [k for k in keys if k in obj]
+    return {key: _resolve(obj[key], path, key) for key in wanted}
 
 
-def read_model_arrays(path) -> dict:
+def read_model_arrays(path, keys=None) -> dict:
     """The raw arrays of an SMPL model file (``.npz`` or ``.pkl``).
 
+    Args:
+      path: the file.
+      keys: the entries to return (those present); ``None`` for all of them.
+        From an ``.npz`` only these are read.
+
     Returns a dict key -> ``np.ndarray`` as stored (dtype and shape kept); in a
-    ``.pkl``, ``J_regressor`` stays a ``scipy.sparse`` matrix, chumpy arrays
-    become ``np.ndarray`` and extra entries (``J``, ``bs_type``, ``bs_style``,
-    ``J_regressor_prior``, ...) are kept as they are. Nothing is validated.
+    ``.pkl``, ``J_regressor`` stays a ``scipy.sparse`` matrix (its indices
+    checked), chumpy arrays become ``np.ndarray`` and extra entries (``J``,
+    ``bs_type``, ``bs_style``, ``J_regressor_prior``, ...) are kept as they are.
+    Arrays are numeric only; values are not validated here (:func:`load_model` does).
 
     Raises:
       FileNotFoundError: no file at ``path``.
       ModelFormatError: the file is not a model file (unknown suffix, not an
-        archive / pickle of a dict, a chumpy object without an array, ...).
-      SMPLUnpicklingError: a ``.pkl`` names a class that is not admitted.
+        archive / pickle of a dict, a chumpy object without an array, a sparse
+        matrix with bad indices, a size over a limit, ...).
+      SMPLUnpicklingError: a ``.pkl`` names a class or holds content that is not admitted.
     """
     path = Path(path)
     suffix = path.suffix.lower()
@@ -359,7 +296,8 @@ def read_model_arrays(path) -> dict:
         )
     if not path.exists():
         raise FileNotFoundError(errno.ENOENT, "no SMPL model file here", str(path))
-    return _read_npz(path) if suffix == ".npz" else _read_pkl(path)
+    keys = None if keys is None else list(keys)
+    return _read_npz(path, keys) if suffix == ".npz" else _read_pkl(path, keys)
 
 
 def load_model(path, dtype=jnp.float32) -> SMPLModel:
@@ -376,10 +314,11 @@ def load_model(path, dtype=jnp.float32) -> SMPLModel:
 
     Raises:
       FileNotFoundError, ModelFormatError (naming the file and, for a missing
-      or misshapen array, the key with the expected and received shape),
-      SMPLUnpicklingError (see :func:`read_model_arrays`).
+      or misshapen array, the key with the expected and received shape; for
+      non-finite values, a fractional joint index or a size over a limit, the
+      key and the value or limit), SMPLUnpicklingError (see :func:`read_model_arrays`).
     """
-    arrays = read_model_arrays(path)
+    arrays = read_model_arrays(path, keys=MODEL_KEYS)
     try:
         return SMPLModel.from_arrays(arrays, dtype=dtype)
     except ModelFormatError as err:
@@ -407,6 +346,10 @@ def save_model(model: SMPLModel, path) -> Path:
 
     Returns:
       ``path`` as a :class:`~pathlib.Path`.
+
+    Raises:
+      ModelFormatError: the model is one :func:`load_model` would refuse
+        (non-finite values, ...); nothing is written.
     """
     path = Path(path)
     suffix = path.suffix.lower()
@@ -415,6 +358,10 @@ def save_model(model: SMPLModel, path) -> Path:
             f"path: expected a name ending in {' or '.join(SUFFIXES)}, got {path.name!r}"
         )
     arrays = model.to_arrays()
+    try:  # refuse to write what load_model would refuse to read
+        validate_model_arrays(arrays, dtype=model.dtype)
+    except ModelFormatError as err:
+        raise ModelFormatError(f"model: {err}; nothing was written to {path}") from None
     # official files carry the template's rest joints; readers such as smplx ignore them
     arrays["J"] = arrays["J_regressor"] @ arrays["v_template"]
     if suffix == ".npz":

@@ -9,22 +9,24 @@ The file is a pickled dict with
 and possibly other keys (ignored). It carries no betas, no translation, no
 subjects and no official split.
 
-The pickle comes from users, so it is read with a restricted unpickler: only
-NumPy arrays / dtypes / scalars and plain Python containers, never any other
-class, so loading cannot run code.
+The pickle comes from users, so it is read with the restricted unpickler of
+:mod:`actionkit.safe_pickle`: only numeric NumPy arrays and plain Python
+containers, never any other class, so loading cannot run code; every pose
+must then be a finite ``[T, 72]`` array and every label an int.
 
 Taught in ``notebooks/02_motion_data.ipynb``.
 """
 
 from __future__ import annotations
 
+import math
 import pickle
 from pathlib import Path
 
 import numpy as np
 
+from ..safe_pickle import RestrictedUnpickler, numpy_array_globals, restricted_load
 from ..skeleton import NUM_JOINTS
-from ..smpl_io import numpy_array_globals
 from .clip import MotionClip
 
 HUMANACT12_ACTIONS: tuple[str, ...] = (
@@ -38,53 +40,86 @@ HUMANACT12_FPS = 20.0
 NUM_BETAS = 10
 
 
-class HumanAct12UnpicklingError(pickle.UnpicklingError):
-    """The pickle names a global that the HumanAct12 loader does not admit."""
+class HumanAct12UnpicklingError(pickle.UnpicklingError, ValueError):
+    """The pickle names a global, or holds content, that the HumanAct12 loader does not admit."""
 
 
-# NumPy arrays only; containers (dict, list) need no global
+class HumanAct12FormatError(ValueError):
+    """The file is not a HumanAct12 pickle in ACTOR's layout (names the key and index)."""
+
+
+class _Unpickler(RestrictedUnpickler):
+    """NumPy arrays of numeric dtypes and plain dicts / lists / numbers / strings
+    (which need no globals at all); see :mod:`actionkit.safe_pickle`."""
+
+    refused_error = HumanAct12UnpicklingError
+    format_error = HumanAct12FormatError
+    allowed_text = "NumPy arrays of numeric dtypes and plain dicts / lists / numbers"
+
+
 _ALLOWED = numpy_array_globals()
-
-
-class _Unpickler(pickle.Unpickler):
-    """Resolves only the globals in ``_ALLOWED``; dicts, lists, tuples, str, numbers
-    need no globals at all."""
-
-    def __init__(self, file, path):
-        super().__init__(file, encoding="latin1")
-        self._path = path
-
-    def find_class(self, module, name):
-        if (module, name) in _ALLOWED:
-            return _ALLOWED[(module, name)]
-        raise HumanAct12UnpicklingError(
-            f"{self._path}: refused to load {module}.{name} from the pickle; a HumanAct12 "
-            "file may only hold NumPy arrays and plain dicts / lists / numbers"
-        )
-
-    def persistent_load(self, pid):
-        raise HumanAct12UnpicklingError(f"{self._path}: refused a persistent id")
+MAX_SEQUENCES = 100_000  # HumanAct12 has 1,191
+MAX_FRAMES = 100_000  # its longest sequence has a few hundred
 
 
 def _read(path: Path) -> dict:
-    with open(path, "rb") as fh:
-        try:
-            data = _Unpickler(fh, path).load()
-        except HumanAct12UnpicklingError:
-            raise
-        except pickle.UnpicklingError as err:  # smpl_io's helpers refusing an argument
-            raise HumanAct12UnpicklingError(f"{path}: {err}") from None
-        except (EOFError, ValueError, TypeError, KeyError, IndexError, AttributeError) as err:
-            raise ValueError(
-                f"{path}: expected a pickled HumanAct12 dict, could not unpickle it "
-                f"({type(err).__name__}: {err})"
-            ) from None
+    data = restricted_load(path, _Unpickler, _ALLOWED, "a pickled HumanAct12 dict")
     if not isinstance(data, dict):
-        raise ValueError(f"{path}: expected a pickled dict, got a {type(data).__name__}")
+        raise HumanAct12FormatError(f"{path}: expected a pickled dict, got a {type(data).__name__}")
     missing = [k for k in ("poses", "y") if k not in data]
     if missing:
-        raise ValueError(f"{path}: missing keys {missing} (has {sorted(map(str, data))})")
+        raise HumanAct12FormatError(
+            f"{path}: missing keys {missing} (has {sorted(map(str, data))[:20]})"
+        )
     return data
+
+
+def _sequence(data: dict, key: str, path: Path) -> list:
+    """``data[key]`` as a list: a list or tuple of entries, or an array's rows."""
+    value = data[key]
+    if isinstance(value, np.ndarray) and value.ndim >= 1:
+        value = list(value)
+    if not isinstance(value, list | tuple):
+        raise HumanAct12FormatError(
+            f"{path}: {key}: expected a list with one entry per sequence, got "
+            f"{type(value).__name__}"
+        )
+    if len(value) > MAX_SEQUENCES:
+        raise HumanAct12FormatError(
+            f"{path}: {key}: {len(value)} sequences, over the limit of {MAX_SEQUENCES}"
+        )
+    return list(value)
+
+
+def _float_array(value, path: Path, where: str, shape: str, check) -> np.ndarray:
+    """A finite real array, or a clear error (never converts lists: they may be bombs)."""
+    if not isinstance(value, np.ndarray):
+        raise HumanAct12FormatError(
+            f"{path}: {where}: expected a NumPy array of shape {shape}, got {type(value).__name__}"
+        )
+    if value.dtype.kind not in "iuf":
+        raise HumanAct12FormatError(
+            f"{path}: {where}: expected real numbers, got dtype {value.dtype}"
+        )
+    if not check(value.shape):
+        raise HumanAct12FormatError(f"{path}: {where}: expected shape {shape}, got {value.shape}")
+    if value.dtype.kind == "f" and not np.isfinite(value).all():
+        frame = int(np.argwhere(~np.isfinite(value))[0][0])
+        raise HumanAct12FormatError(f"{path}: {where}: expected finite values, got NaN or inf "
+                                    f"in frame {frame}")  # fmt: skip
+    if np.abs(value).max(initial=0) > np.finfo(np.float32).max:
+        raise HumanAct12FormatError(f"{path}: {where}: values beyond float32 range")
+    return value
+
+
+def _label(value, path: Path, i: int) -> int:
+    ok = isinstance(value, int | np.integer) and not isinstance(value, bool | np.bool_)
+    if not ok or not 0 <= int(value) < len(HUMANACT12_ACTIONS):
+        got = value if isinstance(value, int | np.integer) else type(value).__name__
+        raise HumanAct12FormatError(
+            f"{path}: y[{i}]: expected an int in [0, {len(HUMANACT12_ACTIONS)}), got {got}"
+        )
+    return int(value)
 
 
 def load_humanact12(path, *, fps: float = HUMANACT12_FPS, transl: str = "root") -> list[MotionClip]:
@@ -107,43 +142,39 @@ def load_humanact12(path, *, fps: float = HUMANACT12_FPS, transl: str = "root") 
       source file, sequence index, label and ``has_joints3d``.
 
     Raises:
-      HumanAct12UnpicklingError: the pickle names a class other than NumPy's.
-      ValueError: wrong layout, naming the key and sequence index.
+      HumanAct12UnpicklingError: the pickle names a class other than NumPy's,
+        or holds an array of a non-numeric dtype.
+      HumanAct12FormatError: (a ValueError) wrong layout or values: not a dict
+        of lists, a pose that is not a finite ``[T, 72]`` array, a label that is
+        not an int in ``[0, 12)``, a size over a limit; naming the key and index.
     """
+    if not (isinstance(fps, int | float) and math.isfinite(fps) and fps > 0):
+        raise ValueError(f"fps: expected a positive finite number, got {fps!r}")
     if transl not in ("root", "zeros"):
         raise ValueError(f"transl: expected 'root' or 'zeros', got {transl!r}")
     path = Path(path)
     data = _read(path)
-    poses, labels, joints = data["poses"], data["y"], data.get("joints3D")
+    poses = _sequence(data, "poses", path)
+    labels = _sequence(data, "y", path)
+    joints = _sequence(data, "joints3D", path) if data.get("joints3D") is not None else None
     if transl == "root" and joints is None:
         raise ValueError(f"{path}: transl='root' needs the key 'joints3D'; pass transl='zeros'")
-    for key, seq in (("poses", poses), ("y", labels), ("joints3D", joints)):
+    for key, seq in (("y", labels), ("joints3D", joints)):
         if seq is not None and len(seq) != len(poses):
-            raise ValueError(
+            raise HumanAct12FormatError(
                 f"{path}: {key}: expected {len(poses)} entries (as poses), got {len(seq)}"
             )
     clips = []
     for i, pose in enumerate(poses):
-        pose = np.asarray(pose)
-        if pose.ndim != 2 or pose.shape[1] != 3 * NUM_JOINTS or pose.shape[0] < 1:
-            raise ValueError(f"{path}: poses[{i}]: expected shape [T, 72], got {pose.shape}")
+        pose = _float_array(pose, path, f"poses[{i}]", f"[T, {3 * NUM_JOINTS}], 1 <= T <= "
+                            f"{MAX_FRAMES}", lambda s: len(s) == 2 and 1 <= s[0] <= MAX_FRAMES
+                            and s[1] == 3 * NUM_JOINTS)  # fmt: skip
         t = pose.shape[0]
-        label = np.asarray(labels[i])
-        if (
-            label.size != 1
-            or not np.issubdtype(label.dtype, np.integer)
-            or not (0 <= int(label) < len(HUMANACT12_ACTIONS))
-        ):
-            raise ValueError(f"{path}: y[{i}]: expected an int in [0, 12), got {labels[i]!r}")
-        label = int(label)
+        label = _label(labels[i], path, i)
         root = np.zeros((t, 3), np.float32)
         if joints is not None:
-            j = np.asarray(joints[i])
-            if j.shape != (t, NUM_JOINTS, 3):
-                raise ValueError(
-                    f"{path}: joints3D[{i}]: expected shape [{t}, 24, 3] (T from poses), "
-                    f"got {j.shape}"
-                )
+            j = _float_array(joints[i], path, f"joints3D[{i}]", f"[{t}, 24, 3] (T from poses)",
+                             lambda s, t=t: s == (t, NUM_JOINTS, 3))  # fmt: skip
             if transl == "root":
                 root = (j[:, 0] - j[0, 0]).astype(np.float32)
         clips.append(
