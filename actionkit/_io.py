@@ -2,15 +2,25 @@
 
 Data goes to a temporary file in the target's folder, is flushed to disk, and
 is renamed over the target (``os.replace`` is atomic on POSIX and Windows). An
-exception or an interrupt leaves the old file, or none, and no temp file.
+exception or an interrupt (SIGINT, and SIGTERM where the caller turns it into
+one) leaves the old file, or none, and no temp file. Only a hard kill (SIGKILL,
+power loss) can leave a temporary behind; its name ``.NAME.PID.XXXX.tmpSUFFIX``
+records the writing process, and :func:`remove_stale_temporaries` deletes those
+whose process is gone.
 """
 
 from __future__ import annotations
 
 import contextlib
 import os
+import re
 import tempfile
+import time
 from pathlib import Path
+
+# .NAME.PID.RANDOM.tmpSUFFIX, the names atomic_path gives its temporaries
+_TEMP = re.compile(r"\.(?P<name>.+)\.(?P<pid>\d+)\.[^.]+\.tmp[^/]*\Z")
+_OLD_TEMP = re.compile(r"\..+\.[A-Za-z0-9_]{8}\.tmp[^/]*\Z")  # before the pid was recorded
 
 
 def _default_mode() -> int:
@@ -20,26 +30,39 @@ def _default_mode() -> int:
     return 0o666 & ~umask
 
 
+def new_temporary(path) -> Path:
+    """An empty temporary file beside ``path``, named ``.NAME.PID.XXXX.tmpSUFFIX``.
+
+    The suffix is kept, so writers that pick the format from the extension still do.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(
+        prefix=f".{path.name}.{os.getpid()}.", suffix=f".tmp{path.suffix}", dir=path.parent
+    )
+    os.close(fd)
+    return Path(tmp)
+
+
+def commit_temporary(tmp, path) -> None:
+    """Flush ``tmp`` to disk, give it the usual permissions and rename it over ``path``."""
+    with open(tmp, "rb+") as fh:
+        os.fsync(fh.fileno())
+    os.chmod(tmp, _default_mode())
+    os.replace(tmp, path)
+
+
 @contextlib.contextmanager
 def atomic_path(path):
     """Yield a temporary path beside ``path``; on success rename it to ``path``.
 
     For writers that want a file name rather than a file object
-    (``np.savez``, ``fig.savefig``, ...). The suffix is kept, so writers that
-    pick the format from the extension still do.
+    (``np.savez``, ``fig.savefig``, ...).
     """
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(
-        prefix=f".{path.name}.", suffix=f".tmp{path.suffix}", dir=path.parent
-    )
-    os.close(fd)
+    tmp = new_temporary(path)
     try:
-        yield Path(tmp)
-        with open(tmp, "rb+") as fh:
-            os.fsync(fh.fileno())
-        os.chmod(tmp, _default_mode())
-        os.replace(tmp, path)
+        yield tmp
+        commit_temporary(tmp, path)
     except BaseException:
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
@@ -53,3 +76,42 @@ def atomic_open(path, mode: str = "w", **kwargs):
         raise ValueError(f"mode: expected 'w' or 'wb', got {mode!r}")
     with atomic_path(path) as tmp, open(tmp, mode, **kwargs) as fh:
         yield fh
+
+
+def _alive(pid: int) -> bool:
+    if pid == os.getpid():
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # someone else's live process
+        return True
+    return True
+
+
+def remove_stale_temporaries(folder, *, recursive: bool = False, older_than_s: float = 86400.0):
+    """Delete the temporaries of :func:`atomic_path` left in ``folder`` by killed writers.
+
+    A temporary is stale when the process that wrote it no longer runs, or (for
+    a folder shared between machines, where the pid means nothing) when it is
+    older than ``older_than_s``. A live writer's temporary is left alone.
+    Returns the paths removed.
+    """
+    folder = Path(folder)
+    if not folder.is_dir():
+        return []
+    removed = []
+    now = time.time()
+    for path in folder.rglob(".*.tmp*") if recursive else folder.glob(".*.tmp*"):
+        m = _TEMP.match(path.name)
+        if m is None and not _OLD_TEMP.match(path.name):
+            continue
+        try:
+            old = now - path.stat().st_mtime > older_than_s
+            if old or m is None or not _alive(int(m["pid"])):
+                path.unlink()
+                removed.append(path)
+        except FileNotFoundError:  # another cleaner got there first
+            continue
+    return removed

@@ -9,9 +9,16 @@ An entry's key is a sha256 over a canonical JSON of the result's ``name``, its
 compute it plus ``actionkit.__version__``. Editing that code, or the config,
 therefore misses the old entry instead of returning a stale result.
 
-Layout: ``ROOT/NAME/KEY.pkl`` holds the value and ``ROOT/NAME/KEY.json`` says,
-for humans, what it is. The ``.pkl`` file is ``MAGIC + pickle + sha256(pickle)``,
-so a truncated or corrupted entry is detected and recomputed, never returned.
+Layout: ``ROOT/NAME/KEY.npz`` holds the value and ``ROOT/NAME/KEY.json`` says,
+for humans (and for the figures' time estimate), what it is and how long it
+took. Nothing in an entry can run code: a value is a tree of dicts, lists,
+tuples, strings, numbers and numeric arrays (trained parameters are a flat
+dict of arrays), stored as JSON for the structure and ``.npy`` members for the
+arrays, read back with :mod:`actionkit.safe_npz` (no pickle anywhere). A
+sha256 over the members detects a truncated or corrupted entry; any entry
+that fails to load, for whatever reason, is recomputed with a
+:class:`CacheWarning`, never raised. The digest is not a signature: safety
+comes from the format, which holds data only.
 """
 
 from __future__ import annotations
@@ -24,7 +31,6 @@ import inspect
 import json
 import math
 import os
-import pickle
 import re
 import sys
 import time
@@ -33,10 +39,10 @@ from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 from types import ModuleType
 
-from ._io import atomic_open
+from ._io import atomic_open, remove_stale_temporaries
 
-_MAGIC = b"actionkit-cache-v1\n"
-_DIGEST_SIZE = hashlib.sha256().digest_size  # 32 bytes
+FORMAT = "actionkit-cache-v2"  # v1 entries were pickles; they are never read
+_TREE, _DIGEST = "__tree__", "__sha256__"
 
 
 def default_cache_dir() -> Path:
@@ -129,15 +135,89 @@ def cache_key(name: str, config, version: str) -> str:
     return hashlib.sha256(text.encode()).hexdigest()
 
 
-class _HashingWriter:
-    """File wrapper that hashes what passes through, so ``pickle.dump`` can stream."""
+# --- values as JSON + arrays --------------------------------------------------------
 
-    def __init__(self, fh):
-        self.fh, self.sha = fh, hashlib.sha256()
 
-    def write(self, data) -> int:
-        self.sha.update(data)
-        return self.fh.write(data)
+class CacheValueError(TypeError):
+    """A computed value the cache cannot store (names where in the value it sits)."""
+
+
+def _encode(value, arrays: dict, where: str = "value"):
+    """``value`` as a JSON tree; its arrays go to ``arrays`` under ``a0, a1, ...``."""
+    import numpy as np
+
+    if value is None or isinstance(value, bool | str):
+        return value
+    if isinstance(value, int):
+        return int(value)
+    if isinstance(value, float):
+        return float(value) if math.isfinite(value) else {"$float": repr(float(value))}
+    if isinstance(value, np.generic) and value.dtype.kind in "biufc":
+        name = f"a{len(arrays)}"
+        arrays[name] = np.asarray(value)
+        return {"$scalar": name}
+    if hasattr(value, "__array__") and not isinstance(value, Mapping):  # NumPy, JAX arrays
+        array = np.asarray(value)
+        if array.dtype.kind not in "biufc":
+            raise CacheValueError(f"{where}: arrays must be numeric, got dtype {array.dtype}")
+        name = f"a{len(arrays)}"
+        arrays[name] = array
+        return {"$array": name}
+    if isinstance(value, list):
+        return [_encode(v, arrays, f"{where}[{i}]") for i, v in enumerate(value)]
+    if isinstance(value, tuple) and not hasattr(value, "_fields"):
+        return {"$tuple": [_encode(v, arrays, f"{where}[{i}]") for i, v in enumerate(value)]}
+    if isinstance(value, dict):
+        out = {}
+        for k, v in value.items():
+            if not isinstance(k, str):
+                raise CacheValueError(f"{where}: dict keys must be str, got {k!r:.40}")
+            out[k] = _encode(v, arrays, f"{where}[{k!r}]")
+        return {"$dict": out} if any(k.startswith("$") for k in out) else out
+    raise CacheValueError(
+        f"{where}: the cache stores dicts, lists, tuples, str, numbers and numeric arrays, "
+        f"got {type(value).__name__} (convert it, e.g. a flax state to a dict of arrays)"
+    )
+
+
+def _decode(tree, arrays: dict):
+    """The inverse of :func:`_encode`; raises ``ValueError`` on anything malformed."""
+    if tree is None or isinstance(tree, bool | str | int | float):
+        return tree
+    if isinstance(tree, list):
+        return [_decode(v, arrays) for v in tree]
+    if not isinstance(tree, dict):
+        raise ValueError(f"unexpected node {type(tree).__name__}")
+    if len(tree) == 1:
+        ((tag, body),) = tree.items()
+        if tag in ("$array", "$scalar"):
+            array = arrays[body]  # KeyError: a missing member
+            return array if tag == "$array" else array[()]
+        if tag == "$float":
+            if body not in ("nan", "inf", "-inf"):
+                raise ValueError(f"unexpected float {body!r:.20}")
+            return float(body)
+        if tag == "$tuple":
+            return tuple(_decode(v, arrays) for v in body)
+        if tag == "$dict":
+            return {k: _decode(v, arrays) for k, v in body.items()}
+    if any(k.startswith("$") for k in tree):
+        raise ValueError("unexpected tagged node")
+    return {k: _decode(v, arrays) for k, v in tree.items()}
+
+
+def _digest(members: dict) -> bytes:
+    """sha256 over the members' names, dtypes, shapes and bytes, in name order."""
+    import numpy as np
+
+    h = hashlib.sha256()
+    for name in sorted(members):
+        if name == _DIGEST:
+            continue
+        a = np.ascontiguousarray(members[name])
+        h.update(f"{name}|{a.dtype.str}|{a.shape}\n".encode())
+        h.update(a.tobytes())
+    return h.digest()
 
 
 class Cache:
@@ -153,14 +233,17 @@ class Cache:
     def __init__(self, root=None, *, force: bool = False):
         self.root = Path(root) if root is not None else default_cache_dir()
         self.force = force
+        # one record per get_or_compute call: {name, key, hit, compute_s}; the figures
+        # runner keeps them per figure to estimate the next run's time
+        self.events: list[dict] = []
 
     def __repr__(self) -> str:
         return f"Cache({str(self.root)!r}, force={self.force})"
 
     def path(self, name: str, key: str) -> Path:
-        """Where the entry ``key`` of ``name`` lives (``.pkl``; the sidecar is ``.json``)."""
+        """Where the entry ``key`` of ``name`` lives (``.npz``; the sidecar is ``.json``)."""
         safe = re.sub(r"[^A-Za-z0-9_.-]+", "_", name).strip(".") or "_"
-        return self.root / safe / f"{key}.pkl"
+        return self.root / safe / f"{key}.npz"
 
     def get_or_compute(
         self,
@@ -176,7 +259,9 @@ class Cache:
         Args:
           name: what is computed, e.g. ``"mlp_predictor"``; also the sub-folder.
           config: JSON-able description of the inputs (dataclasses allowed).
-          compute: zero-argument callable that returns a picklable result.
+          compute: zero-argument callable returning dicts / lists / tuples / str /
+            numbers / numeric arrays (see :func:`_encode`); anything else raises
+            :class:`CacheValueError` before anything is written.
           code: modules (objects or names) whose source the result depends on,
             in addition to the module that defines ``compute``.
           force: recompute and overwrite even on a hit (default: ``self.force``).
@@ -193,10 +278,13 @@ class Cache:
         if not force:
             found, value = self._load(path)
             if found:
+                self.events.append({"name": name, "key": key, "hit": True,
+                                    "compute_s": self.compute_seconds(name, key)})  # fmt: skip
                 return value
         start = time.perf_counter()
         value = compute()
         seconds = time.perf_counter() - start
+        self.events.append({"name": name, "key": key, "hit": False, "compute_s": round(seconds, 3)})
         self._store(path, value)
         sidecar = {
             "name": name,
@@ -214,37 +302,61 @@ class Cache:
             fh.write("\n")
         return value
 
+    def has(self, name: str, key: str) -> bool:
+        """Whether an entry is stored (not whether it is intact)."""
+        return self.path(name, key).exists()
+
+    def compute_seconds(self, name: str, key: str) -> float | None:
+        """How long the stored entry took to compute, from its sidecar (``None`` if unknown)."""
+        try:
+            with open(self.path(name, key).with_suffix(".json"), "rb") as fh:
+                meta = json.loads(fh.read(1 << 20))
+            seconds = meta.get("compute_seconds")
+            return float(seconds) if isinstance(seconds, int | float) else None
+        except (OSError, ValueError, AttributeError):
+            return None
+
     def _store(self, path: Path, value) -> None:
+        import numpy as np
+
+        arrays: dict = {}
+        tree = _encode(value, arrays)
+        members = dict(arrays)
+        text = json.dumps({"format": FORMAT, "value": tree}, allow_nan=False)
+        members[_TREE] = np.frombuffer(text.encode(), np.uint8)
+        members[_DIGEST] = np.frombuffer(_digest(members), np.uint8)
+        remove_stale_temporaries(path.parent)  # debris of a run killed while writing here
         with atomic_open(path, "wb") as fh:
-            fh.write(_MAGIC)
-            writer = _HashingWriter(fh)
-            pickle.dump(value, writer, protocol=pickle.HIGHEST_PROTOCOL)
-            fh.write(writer.sha.digest())
+            np.savez(fh, **members)
+        for old in path.parent.glob("*.pkl"):  # entries of the old, pickled format
+            old.unlink(missing_ok=True)
 
     def _load(self, path: Path) -> tuple[bool, object]:
-        """``(True, value)`` on a good entry; ``(False, None)`` when missing or unreadable."""
-        try:
-            data = path.read_bytes()
-        except FileNotFoundError:
-            return False, None
-        except OSError as err:
-            warnings.warn(f"cache entry {path} unreadable ({err}); recomputing", CacheWarning, 3)
-            return False, None
-        payload = data[len(_MAGIC) : -_DIGEST_SIZE]
-        ok = (
-            len(data) >= len(_MAGIC) + _DIGEST_SIZE
-            and data.startswith(_MAGIC)
-            and hashlib.sha256(payload).digest() == data[-_DIGEST_SIZE:]
-        )
-        if not ok:
-            warnings.warn(
-                f"cache entry {path} is corrupt or truncated; recomputing", CacheWarning, 3
-            )
+        """``(True, value)`` on a good entry; ``(False, None)`` when missing or unreadable.
+
+        Whatever is wrong with an entry (truncated, corrupted, edited, an old
+        format, a bug in its writer), the result is a recompute and a warning.
+        """
+        if not path.exists():
             return False, None
         try:
-            return True, pickle.loads(payload)
-        except Exception as err:  # noqa: BLE001 - intact bytes, but e.g. a class that moved
+            from .safe_npz import NpzReader
+
+            with NpzReader(path) as npz:
+                members = npz.read_all()
+            digest = members.get(_DIGEST)
+            if digest is None or bytes(digest) != _digest(members):
+                raise ValueError("its checksum does not match its contents")
+            head = json.loads(bytes(members[_TREE]).decode())
+            if not isinstance(head, dict) or head.get("format") != FORMAT:
+                raise ValueError("it is not an entry of this cache format")
+            arrays = {k: v for k, v in members.items() if k not in (_TREE, _DIGEST)}
+            return True, _decode(head["value"], arrays)
+        except Exception as err:  # noqa: BLE001 - any failure to load is a recompute
             warnings.warn(
-                f"cache entry {path} cannot be unpickled ({err!r}); recomputing", CacheWarning, 3
+                f"cache entry {path} is corrupt or unreadable ({type(err).__name__}: "
+                f"{str(err)[:200]}); recomputing",
+                CacheWarning,
+                3,
             )
             return False, None
