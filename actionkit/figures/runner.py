@@ -4,8 +4,18 @@
 Agg backend and matplotlib's default style (so a user's matplotlibrc cannot
 change the output), written atomically (a failing figure leaves its previous
 PNG in place), and listed in the manifest with its drawing function, seed,
-wall time and the library versions that drew it (per entry, since an
-``--only`` run keeps the entries of figures drawn earlier).
+wall time, the cached results it used and the library versions that drew it
+(per entry, since an ``--only`` run keeps the entries of figures drawn earlier).
+
+The manifest never disagrees with the PNGs on disk: a PNG is renamed into
+place and the manifest rewritten together, with SIGINT and SIGTERM held off
+between the two; SIGTERM otherwise stops a run as Ctrl-C does. A run killed
+harder (SIGKILL) is repaired by the next one, which deletes the killed run's
+temporaries and drops manifest entries whose PNG no longer matches its hash.
+
+Figures are drawn cheapest first, by an estimate from the last run's timings
+and from which of their cached results are still in the cache; a figure never
+timed before is a guess, and the progress bar says so.
 """
 
 from __future__ import annotations
@@ -14,13 +24,16 @@ import contextlib
 import hashlib
 import json
 import platform
+import signal
+import statistics
 import sys
+import threading
 import time
 import traceback
 from collections.abc import Iterable
 from pathlib import Path
 
-from .._io import atomic_open, atomic_path
+from .._io import atomic_open, commit_temporary, new_temporary, remove_stale_temporaries
 from .registry import FigureContext, FigureSpec, all_figures
 
 MANIFEST = "MANIFEST.json"
@@ -122,98 +135,175 @@ def _agg_backend():
                 print(f"could not restore matplotlib backend {previous!r}: {err}", file=sys.stderr)
 
 
-def _save(result, path: Path, dpi: int) -> None:
-    """Write a Figure or an ``[H, W, 3|4]`` uint8 image to ``path`` as PNG, atomically."""
+def _save(result, tmp: Path, dpi: int) -> None:
+    """Write a Figure or an ``[H, W, 3|4]`` uint8 image to the temporary ``tmp`` as PNG."""
     import matplotlib.figure
     import matplotlib.image
     import numpy as np
 
     # no "Software" tag (it carries the matplotlib version): same drawing -> same bytes
     metadata = {"Software": None}
-    with atomic_path(path) as tmp:
-        if isinstance(result, matplotlib.figure.Figure):
-            result.savefig(tmp, format="png", dpi=dpi, metadata=metadata)
-        elif (
-            isinstance(result, np.ndarray)
-            and result.dtype == np.uint8
-            and result.ndim == 3
-            and result.shape[-1] in (3, 4)
-        ):
-            matplotlib.image.imsave(tmp, result, format="png", metadata=metadata)
-        else:
-            desc = getattr(result, "shape", type(result).__name__)
-            raise TypeError(
-                f"expected a matplotlib Figure or an [H, W, 3|4] uint8 array, got {desc}"
-            )
+    if isinstance(result, matplotlib.figure.Figure):
+        result.savefig(tmp, format="png", dpi=dpi, metadata=metadata)
+    elif (
+        isinstance(result, np.ndarray)
+        and result.dtype == np.uint8
+        and result.ndim == 3
+        and result.shape[-1] in (3, 4)
+    ):
+        matplotlib.image.imsave(tmp, result, format="png", metadata=metadata)
+    else:
+        desc = getattr(result, "shape", type(result).__name__)
+        raise TypeError(f"expected a matplotlib Figure or an [H, W, 3|4] uint8 array, got {desc}")
 
 
-def _draw(spec: FigureSpec, out_dir: Path, cache, force: bool) -> dict:
-    """Draw one figure and return its manifest entry."""
+def _draw(spec: FigureSpec, out_dir: Path, cache, force: bool) -> tuple[dict, Path]:
+    """Draw one figure into a temporary PNG; return its manifest entry and the temporary.
+
+    The caller renames the temporary into place together with the manifest write.
+    """
     import jax
     import matplotlib.pyplot as plt
 
     open_before = set(plt.get_fignums())
     ctx = FigureContext(key=jax.random.key(spec.seed), seed=spec.seed, cache=cache, force=force)
+    first_event = len(cache.events)
+    tmp = new_temporary(out_dir / spec.filename)
     start = time.perf_counter()
     try:
         result = spec.func(ctx)
-        _save(result, out_dir / spec.filename, spec.dpi)
+        _save(result, tmp, spec.dpi)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
     finally:
         # close what the figure opened, also on error: pyplot would keep it alive
         for num in set(plt.get_fignums()) - open_before:
             plt.close(num)
     seconds = time.perf_counter() - start
-    return {
+    events = cache.events[first_event:]
+    computed = sum(e["compute_s"] for e in events if not e["hit"])
+    entry = {
         "id": spec.id,
         "file": spec.filename,
         "function": spec.function_name,
         "seed": spec.seed,
         "title": spec.title,
         "wall_time_s": round(seconds, 3),
-        "sha256": hashlib.sha256((out_dir / spec.filename).read_bytes()).hexdigest(),
+        # the time to draw from cached results, and what computing those costs
+        "draw_time_s": round(max(seconds - computed, 0.0), 3),
+        "cache": [
+            {"name": e["name"], "key": e["key"], "compute_s": e["compute_s"]} for e in events
+        ],  # fmt: skip
+        "sha256": hashlib.sha256(tmp.read_bytes()).hexdigest(),
     }
+    return entry, tmp
+
+
+# --- signals: SIGTERM stops a run like Ctrl-C; neither splits a PNG from its manifest ------
+
+
+def _in_main_thread() -> bool:
+    return threading.current_thread() is threading.main_thread()
+
+
+@contextlib.contextmanager
+def _sigterm_as_interrupt():
+    """Within, SIGTERM raises KeyboardInterrupt (so temporaries are cleaned as on Ctrl-C)."""
+    if not _in_main_thread():
+        yield
+        return
+
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt(f"signal {signum}")
+
+    previous = signal.signal(signal.SIGTERM, interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+@contextlib.contextmanager
+def _interrupts_held():
+    """Hold SIGINT and SIGTERM until the block is done, then act on them."""
+    if not _in_main_thread():
+        yield
+        return
+    caught: list[int] = []
+    handlers = {sig: signal.signal(sig, lambda signum, frame: caught.append(signum))
+                for sig in (signal.SIGINT, signal.SIGTERM)}  # fmt: skip
+    try:
+        yield
+    finally:
+        for sig, handler in handlers.items():
+            signal.signal(sig, handler)
+    if caught:
+        raise KeyboardInterrupt(f"signal {caught[0]}, held until the manifest was written")
+
+
+# --- estimates ---------------------------------------------------------------------------------
+
+
+def _estimate(entry: dict | None, cache, force: bool) -> float | None:
+    """Seconds a figure should take now, from its last entry; ``None`` when unknown."""
+    if entry is None or not isinstance(entry.get("wall_time_s"), int | float):
+        return None
+    seconds = float(entry.get("draw_time_s", entry["wall_time_s"]))
+    for used in entry.get("cache", []) or []:
+        if not isinstance(used, dict):
+            return None
+        missing = force or not cache.has(str(used.get("name")), str(used.get("key")))
+        if missing:
+            cost = used.get("compute_s")
+            if not isinstance(cost, int | float):
+                return None  # it must be computed, and nobody timed that
+            seconds += float(cost)
+    return seconds
 
 
 class _Progress:
-    """tqdm bar over the figures: current id, and time left from the last run's wall times.
+    """tqdm bar over the figures: the current id and the time left.
 
-    Figures the previous manifest timed count at their old wall time; the rest
-    at the mean time per figure so far (tqdm's own estimate). With no old
-    times at all, tqdm's own ETA is shown.
+    Figures timed before count at their estimate (:func:`_estimate`); figures
+    never timed count at the median of the others (or tqdm's own rate once
+    some are drawn), and the bar says how many are guessed.
     """
 
-    def __init__(self, specs: list[FigureSpec], estimates: dict[str, float], enabled: bool):
+    def __init__(self, specs: list[FigureSpec], estimates: dict[str, float | None], enabled: bool):
         from tqdm import tqdm
 
         self.ids = [s.id for s in specs]
-        self.estimates = {i: estimates[i] for i in self.ids if i in estimates}
+        self.estimates = {i: estimates.get(i) for i in self.ids}
+        self.known = [e for e in self.estimates.values() if e is not None]
         self.times: list[float] = []
-        own_eta = "{l_bar}{bar}| {n_fmt}/{total_fmt} [{elapsed}<{remaining}]"
-        our_eta = "{l_bar}{bar}| {n_fmt}/{total_fmt} [{elapsed}{postfix}]"  # postfix: ", ..."
         self.bar = tqdm(
             total=len(specs),
             unit="fig",
             disable=not enabled,
             file=sys.stderr,
-            bar_format=our_eta if self.estimates else own_eta,
+            bar_format="{l_bar}{bar}| {n_fmt}/{total_fmt} [{elapsed}{postfix}]",
             dynamic_ncols=True,
         )
 
     def start(self, i: int) -> None:
         self.bar.set_description_str(self.ids[i], refresh=False)
-        if self.estimates:
-            self.bar.set_postfix_str(self._left(self.ids[i:]), refresh=False)
+        self.bar.set_postfix_str(self._left(self.ids[i:]), refresh=False)
         self.bar.refresh()
 
     def _left(self, ids: list[str]) -> str:
         from tqdm import tqdm
 
-        known = self.estimates.values()
-        per_figure = (
-            (sum(self.times) / len(self.times)) if self.times else (sum(known) / len(known))
-        )
-        seconds = sum(self.estimates.get(i, per_figure) for i in ids)
-        return f"~{tqdm.format_interval(seconds)} left"
+        if self.known:
+            guess = statistics.median(self.known)
+        elif self.times:
+            guess = sum(self.times) / len(self.times)
+        else:
+            return "time left unknown: no figure was timed before"
+        unknown = sum(self.estimates[i] is None for i in ids)
+        seconds = sum(guess if self.estimates[i] is None else self.estimates[i] for i in ids)
+        note = f", {unknown} never timed: a guess" if unknown else ""
+        return f"~{tqdm.format_interval(seconds)} left{note}"
 
     def done(self, seconds: float) -> None:
         self.times.append(seconds)
@@ -223,10 +313,31 @@ class _Progress:
         self.bar.write(message, file=sys.stderr)
 
     def close(self) -> None:
-        if self.estimates:
-            self.bar.set_postfix_str("done", refresh=False)
+        self.bar.set_postfix_str("done", refresh=False)
         self.bar.set_description_str("figures", refresh=False)
         self.bar.close()
+
+
+def _matching_entries(out_dir: Path) -> dict[str, dict]:
+    """The manifest's entries whose PNG is on disk with the recorded hash.
+
+    A run killed between a rename and a manifest write (SIGKILL) leaves one
+    entry out of step; it is dropped, so the manifest never describes a file
+    that is not there.
+    """
+    old = {}
+    for e in read_manifest(out_dir)["figures"]:
+        if not (isinstance(e, dict) and isinstance(e.get("id"), str)):
+            continue
+        file, sha = e.get("file"), e.get("sha256")
+        if isinstance(file, str) and isinstance(sha, str) and "/" not in file:
+            try:
+                if hashlib.sha256((out_dir / file).read_bytes()).hexdigest() != sha:
+                    continue
+            except OSError:
+                continue
+        old[e["id"]] = e
+    return old
 
 
 def make_figures(
@@ -264,38 +375,46 @@ def make_figures(
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
+    remove_stale_temporaries(out_dir)  # left by a run that was killed mid-write
     cache = Cache(cache_dir, force=force)
-    old = {
-        e["id"]: e for e in read_manifest(out_dir)["figures"] if isinstance(e, dict) and "id" in e
-    }
-    estimates = {
-        i: float(e["wall_time_s"])
-        for i, e in old.items()
-        if isinstance(e.get("wall_time_s"), (int, float))
-    }
+    old = _matching_entries(out_dir)
+    estimates = {s.id: _estimate(old.get(s.id), cache, force) for s in specs}
+    # cheapest first, so a first run shows most figures early; never-timed ones last
+    order = sorted(range(len(specs)), key=lambda i: (estimates[specs[i].id] is None,
+                                                     estimates[specs[i].id] or 0.0, i))  # fmt: skip
+    specs = [specs[i] for i in order]
 
     versions = library_versions()  # per entry: an --only run may mix old and new entries
     entries: dict[str, dict] = {}
     failed: list[tuple[str, BaseException]] = []
     bar = _Progress(specs, estimates, progress)
     try:
-        with _agg_backend():
+        with _agg_backend(), _sigterm_as_interrupt():
             for i, spec in enumerate(specs):
                 bar.start(i)
                 start = time.perf_counter()
                 try:
-                    entries[spec.id] = {**_draw(spec, out_dir, cache, force), "versions": versions}
+                    entry, tmp = _draw(spec, out_dir, cache, force)
                 except Exception as err:  # noqa: BLE001 - reported, re-raised after the rest
                     failed.append((spec.id, err))
                     bar.write(
                         f"figure {spec.id!r} ({spec.function_name}) failed:\n"
                         + "".join(traceback.format_exception(err)).rstrip()
                     )
+                else:
+                    with _interrupts_held():  # the PNG and its entry land together
+                        try:
+                            commit_temporary(tmp, out_dir / spec.filename)
+                        except BaseException:
+                            tmp.unlink(missing_ok=True)
+                            raise
+                        entries[spec.id] = {**entry, "versions": versions}
+                        _write_manifest(out_dir, known, old, entries, keep_others=True)
                 bar.done(time.perf_counter() - start)
     finally:
         bar.close()
-        # also after Ctrl-C: the PNGs written so far are then listed with their new hashes
-        manifest = _write_manifest(out_dir, known, old, entries, keep_others=only is not None)
+    # a complete run drops the entries of figures no longer registered
+    manifest = _write_manifest(out_dir, known, old, entries, keep_others=only is not None)
     if failed:
         raise FigureError([i for i, _ in failed]) from failed[0][1]
     return manifest
