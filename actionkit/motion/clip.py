@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -78,8 +79,8 @@ class MotionClip:
                     + "]"
                 )
                 raise ValueError(f"{self.name}: {key} expected shape {spec} (T = {t}), got {got}")
-        if not self.fps > 0:
-            raise ValueError(f"{self.name}: fps expected > 0, got {self.fps}")
+        if not (isinstance(self.fps, int | float | np.number) and 0 < self.fps < math.inf):
+            raise ValueError(f"{self.name}: fps expected a finite number > 0, got {self.fps!r}")
 
     @property
     def num_frames(self) -> int:
@@ -93,7 +94,11 @@ class MotionClip:
 
 
 def save_clips(clips: Sequence[MotionClip], path) -> Path:
-    """Write clips to one ``.npz`` (arrays) with a JSON index inside; atomic."""
+    """Write clips to one ``.npz`` (arrays) with a JSON index inside; atomic.
+
+    Refuses (``ValueError``, nothing written) what :func:`load_clips` would refuse:
+    non-finite arrays, a ``meta`` that is not JSON.
+    """
     path = Path(path)
     arrays, index = {}, []
     for i, clip in enumerate(clips):
@@ -102,29 +107,102 @@ def save_clips(clips: Sequence[MotionClip], path) -> Path:
         for key in _ARRAYS:
             value = getattr(clip, key)
             if value is not None:
-                arrays[f"{i}/{key}"] = np.asarray(value)
+                value = np.asarray(value)
+                if value.dtype.kind == "f" and not np.isfinite(value).all():
+                    # load_clips refuses these: refuse them here, before writing anything
+                    raise ValueError(f"{clip.name}: {key}: expected finite values, got NaN or inf")
+                arrays[f"{i}/{key}"] = value
                 entry["arrays"].append(key)
         index.append(entry)
-    arrays["index"] = np.frombuffer(json.dumps(index).encode(), dtype=np.uint8)
+    try:
+        text = json.dumps(index, allow_nan=False)
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"clips: meta must be JSON (finite numbers, str keys): {err}") from None
+    arrays["index"] = np.frombuffer(text.encode(), dtype=np.uint8)
     with atomic_open(path, "wb") as fh:
         np.savez_compressed(fh, **arrays)
     return path
 
 
+class ClipFormatError(ValueError):
+    """A clip file is malformed (names the file, the clip and the key)."""
+
+
+MAX_INDEX_BYTES = 64 * 2**20  # the 35-clip CMU index is 10 kB
+_FLOAT_ARRAYS = ("pose", "betas", "transl", "camera", "keypoints2d")
+
+
+def _index_entries(raw: np.ndarray, path: Path) -> list[dict]:
+    if raw.ndim != 1 or raw.dtype != np.uint8 or raw.size > MAX_INDEX_BYTES:
+        raise ClipFormatError(
+            f"{path}: index: expected at most {MAX_INDEX_BYTES} bytes of JSON as uint8, "
+            f"got {raw.dtype} {raw.shape}"
+        )
+    try:
+        index = json.loads(raw.tobytes().decode("utf-8"))
+    except (UnicodeDecodeError, ValueError, RecursionError) as err:
+        raise ClipFormatError(f"{path}: index: not valid JSON ({str(err)[:200]})") from None
+    if not isinstance(index, list):
+        raise ClipFormatError(
+            f"{path}: index: expected a list of clips, got {type(index).__name__}"
+        )
+    fields = {"name": str, "action": str, "subject": str, "fps": (int, float), "meta": dict,
+              "arrays": list}  # fmt: skip
+    for i, entry in enumerate(index):
+        if not isinstance(entry, dict):
+            raise ClipFormatError(
+                f"{path}: index[{i}]: expected a dict, got {type(entry).__name__}"
+            )
+        for key, kind in fields.items():
+            if not isinstance(entry.get(key), kind) or isinstance(entry.get(key), bool):
+                raise ClipFormatError(
+                    f"{path}: index[{i}].{key}: expected {getattr(kind, '__name__', 'a number')}, "
+                    f"got {type(entry.get(key)).__name__}"
+                )
+        unknown = [k for k in entry["arrays"] if k not in _ARRAYS]
+        if unknown or len(set(entry["arrays"])) != len(entry["arrays"]):
+            raise ClipFormatError(
+                f"{path}: index[{i}].arrays: expected distinct names from {_ARRAYS}, "
+                f"got {entry['arrays'][:10]}"
+            )
+    return index
+
+
 def load_clips(path) -> list[MotionClip]:
-    """Read clips written by :func:`save_clips`."""
-    with np.load(path, allow_pickle=False) as data:
+    """Read clips written by :func:`save_clips`.
+
+    The archive is read with :class:`actionkit.safe_npz.NpzReader` (headers and
+    sizes checked before any data, no pickle); the JSON index must name each
+    clip's fields and arrays, and every array must be finite (``visibility``
+    bool) with the shapes :class:`MotionClip` expects. Anything else raises
+    :class:`ClipFormatError` naming the file, the clip and the key.
+    """
+    from ..safe_npz import NpzReader
+
+    path = Path(path)
+    with NpzReader(path, error=ClipFormatError) as data:
         if "index" not in data:
-            raise ValueError(f"{path}: not a clip file (no index)")
-        index = json.loads(bytes(data["index"]).decode())
-        return [
-            MotionClip(
-                name=e["name"],
-                action=e["action"],
-                subject=e["subject"],
-                fps=e["fps"],
-                meta=e["meta"],
-                **{k: data[f"{i}/{k}"] for k in e["arrays"]},
-            )  # fmt: skip
-            for i, e in enumerate(index)
-        ]
+            raise ClipFormatError(f"{path}: not a clip file (no index)")
+        index = _index_entries(data.read("index"), path)
+        clips = []
+        for i, e in enumerate(index):
+            arrays = {}
+            for k in e["arrays"]:
+                if f"{i}/{k}" not in data:
+                    raise ClipFormatError(f"{path}: {e['name']}: {k}: listed but not stored")
+                a = data.read(f"{i}/{k}")
+                want = "b" if k == "visibility" else "iuf"
+                if a.dtype.kind not in want or (a.dtype.kind == "f" and not np.isfinite(a).all()):
+                    raise ClipFormatError(
+                        f"{path}: {e['name']}: {k}: expected finite "
+                        f"{'booleans' if k == 'visibility' else 'real numbers'}, got {a.dtype}"
+                        + (" with NaN or inf" if a.dtype.kind == "f" else "")
+                    )
+                arrays[k] = a
+            try:
+                clips.append(MotionClip(name=e["name"], action=e["action"],
+                                        subject=e["subject"], fps=e["fps"], meta=e["meta"],
+                                        **arrays))  # fmt: skip
+            except (ValueError, TypeError) as err:
+                raise ClipFormatError(f"{path}: {err}") from None
+        return clips
