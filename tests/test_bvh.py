@@ -5,6 +5,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from numerics import assert_close, assert_near
 from scipy.spatial.transform import Rotation
 
 from actionkit.motion.bvh import BVHError, BVHMotion, bvh_positions, parse_bvh, read_bvh, write_bvh
@@ -38,13 +39,15 @@ def test_round_trip(tmp_path):
     back = read_bvh(write_bvh(m, tmp_path / "m.bvh"))
     assert back.joint_names == m.joint_names and back.parents == m.parents
     assert back.channels == m.channels
-    np.testing.assert_allclose(back.motion, m.motion, atol=1e-6)
-    np.testing.assert_allclose(back.offsets, m.offsets)
-    np.testing.assert_allclose(back.end_sites[2], m.end_sites[2])
+    printed = "written with 6 decimals: off by at most 5e-7"
+    assert_near(back.motion, m.motion, atol=5e-7, why=printed)
+    assert_near(back.offsets, m.offsets, atol=5e-7, why=printed)
+    assert_near(back.end_sites[2], m.end_sites[2], atol=5e-7, why=printed)
     assert back.frame_time == pytest.approx(1 / 30, rel=1e-5)
-    np.testing.assert_allclose(
-        bvh_positions(back, end_sites=True), bvh_positions(m, end_sites=True), atol=1e-5
-    )
+    assert_near(
+        bvh_positions(back, end_sites=True), bvh_positions(m, end_sites=True), atol=1e-5,
+        why="angles off by 5e-7 degrees (1e-8 rad) on lever arms of a few units",
+    )  # fmt: skip
 
 
 def test_forward_kinematics_by_hand():
@@ -53,8 +56,9 @@ def test_forward_kinematics_by_hand():
     m = BVHMotion(("root", "child"), (-1, 0), np.array([[0.0, 0, 0], [0, 2.0, 0]]), channels,
                   {1: np.array([0.0, 1, 0])}, 0.01, np.array([[1.0, 0, 0, 90]]))  # fmt: skip
     pos = bvh_positions(m, end_sites=True)
-    np.testing.assert_allclose(pos[0], [[1, 0, 0], [-1, 0, 0], [-2, 0, 0]], atol=1e-12)
-    np.testing.assert_allclose(bvh_positions(m, scale=0.5)[0, 1], [-0.5, 0, 0], atol=1e-12)
+    # cos(90 degrees) is 6e-17, not 0: rounding at the scale of the 2-unit offsets
+    assert_close(pos[0], [[1, 0, 0], [-1, 0, 0], [-2, 0, 0]], scale=3)
+    assert_close(bvh_positions(m, scale=0.5)[0, 1], [-0.5, 0, 0], scale=1.5)
 
 
 def test_rotation_order_follows_the_channels():
@@ -64,12 +68,13 @@ def test_rotation_order_follows_the_channels():
 
     rot, _ = local_transforms(m)
     z, x, y = m.motion[0, 3:6]
-    np.testing.assert_allclose(
-        rot[0, 0], Rotation.from_euler("ZXY", [z, x, y], degrees=True).as_matrix(), atol=1e-12
+    # rotation matrices: entries of size 1
+    assert_close(
+        rot[0, 0], Rotation.from_euler("ZXY", [z, x, y], degrees=True).as_matrix(), scale=1
     )
     yy, zz, xx = m.motion[0, 6:9]
-    np.testing.assert_allclose(
-        rot[0, 1], Rotation.from_euler("YZX", [yy, zz, xx], degrees=True).as_matrix(), atol=1e-12
+    assert_close(
+        rot[0, 1], Rotation.from_euler("YZX", [yy, zz, xx], degrees=True).as_matrix(), scale=1
     )
 
 
@@ -103,7 +108,10 @@ Frame Time: 0.1
             GOOD.replace("Zrotation", "Wrotation"),
             r"line 5: expected one of Xposition.*got 'Wrotation'",
         ),
-        (GOOD.replace("CHANNELS 3", "CHANNELS x"), r"line 5: expected a channel count, got 'x'"),
+        (
+            GOOD.replace("CHANNELS 3", "CHANNELS x"),
+            r"line 5: expected a channel count \(an integer from 0 to 6\), got 'x'",
+        ),
         (GOOD.replace("1 1 10", "1 1"), r"line 15: expected 3 channel values per frame, got 2"),
         (GOOD.replace("1 1 10", "1 one 10"), r"line 15: expected a channel value, got 'one'"),
         (GOOD.replace("1 1 10", "1 nan 10"), r"line 15: expected finite channel values"),
@@ -114,6 +122,16 @@ Frame Time: 0.1
         ),
         (GOOD.split("MOTION")[0][:-3], r"expected 'JOINT', 'End Site' or '}', got 'end of file'"),
         (GOOD.replace(" }\n}", " }\n JOINT"), r"expected a joint name|expected '\{'"),
+        # missing MOTION, a second ROOT, trailing garbage
+        (GOOD.split("MOTION")[0], r"line 10: expected 'MOTION', got 'end of file'"),
+        (GOOD.replace("MOTION", "MOTOIN"), r"line 11: expected 'MOTION', got 'MOTOIN'"),
+        (GOOD.replace("MOTION", "ROOT s\n{\nOFFSET 0 0 0\n}\nMOTION"), r"one ROOT per file"),
+        (GOOD + "junk\n", r"line 16: expected 3 channel values per frame, got 1"),
+        (
+            GOOD + "2 2 20\n",
+            r"line 16: expected 2 frames \(header 'Frames:'\), got more \(this is frame 3\)",
+        ),
+        (GOOD.replace("1 1 10", "1 1 10junk"), r"line 15: expected a channel value, got '10junk'"),
     ],
 )
 def test_broken_files_name_the_line(broken, message):
