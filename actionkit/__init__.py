@@ -21,6 +21,9 @@ _EXPORTS = {
     "save_model": "smpl_io",
     "read_model_arrays": "smpl_io",
     "SMPLUnpicklingError": "smpl_io",
+    "export_mesh": "export",
+    "load_mesh": "export",
+    "MeshFormatError": "export",
     "random_model": "toy_model",
     "load_body": "makehuman.build",
     "SMPL_JOINT_NAMES": "skeleton",
@@ -29,7 +32,7 @@ _EXPORTS = {
 _SUBMODULES = {
     "body_model", "kinematics", "rotations", "skeleton", "smpl_io", "toy_model",
     "cache", "figures", "palettes", "cli", "makehuman", "render", "export", "skinning",
-    "fitting", "exercises",
+    "fitting", "exercises", "safe_npz", "safe_pickle", "motion",
 }  # fmt: skip
 
 __all__ = sorted(_EXPORTS) + ["__version__"]

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 import trimesh
+from numerics import assert_close
 
 from actionkit import export
 
@@ -26,7 +27,9 @@ def test_round_trip_keeps_count_order_values(tmp_path, mesh, suffix):
     path = export.export_mesh(v, f, tmp_path / f"body{suffix}")
     lv, lf = export.load_mesh(path)
     assert lv.shape == v.shape and lv.dtype == np.float32
-    np.testing.assert_allclose(lv, v, rtol=1e-6, atol=1e-7)  # float32 precision, same order
+    # PLY and GLB store the float32 values; OBJ's 10 decimals (5e-11) then float32 rounding
+    # land within one float32 step at the mesh's scale. Same order: compared row by row.
+    assert_close(lv, v, ulps=1)
     np.testing.assert_array_equal(lf, f)
     assert lf.dtype == np.int32
     assert export.load_mesh(path, return_colors=True)[2] is None
@@ -91,3 +94,41 @@ def test_failed_rename_leaves_no_temp_file(tmp_path, mesh):
         export.export_mesh(*mesh, tmp_path / "taken.obj")
     assert [p.name for p in tmp_path.iterdir()] == ["taken.obj"]
     assert (tmp_path / "taken.obj").is_dir()
+
+
+def test_obj_relative_indices_resolve(tmp_path):
+    """OBJ's negative indices count back from the latest vertex; accepted where every vertex
+    precedes the faces (then trimesh's reading, from the last vertex, is the same)."""
+    path = tmp_path / "relative.obj"
+    path.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf -4 -3 -2\nf 1 -2 -1\n")
+    v, f = export.load_mesh(path)
+    assert v.shape == (4, 3)
+    np.testing.assert_array_equal(f, [[0, 1, 2], [0, 2, 3]])
+
+
+def test_other_tools_files_load(tmp_path):
+    """Valid files not written here: ascii PLY with a quad, OBJ with texture and normal indices
+    and no final newline, a GLB of two meshes (joined in file order)."""
+    ply = tmp_path / "quad.ply"
+    ply.write_text(
+        "ply\nformat ascii 1.0\ncomment hand made\nelement vertex 4\nproperty float x\n"
+        "property float y\nproperty float z\nelement face 1\n"
+        "property list uchar int vertex_indices\nend_header\n"
+        "0 0 0\n1 0 0\n1 1 0\n0 1 0\n4 0 1 2 3\n"
+    )
+    v, f = export.load_mesh(ply)
+    assert v.shape == (4, 3) and f.shape == (2, 3)  # the quad as two triangles
+    obj = tmp_path / "uv.obj"
+    obj.write_text(
+        "v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 0 1\nvn 0 0 1\nf 1/1/1 2/2/1 3/3/1"
+    )
+    v, f = export.load_mesh(obj)
+    assert f.shape == (1, 3)
+    assert_close(v[f[0]], [[0, 0, 0], [1, 0, 0], [0, 1, 0]])
+    a = trimesh.creation.box()
+    b = trimesh.creation.icosphere(subdivisions=1)
+    glb = tmp_path / "two.glb"
+    glb.write_bytes(trimesh.Scene([a, b]).export(file_type="glb"))
+    v, f = export.load_mesh(glb)
+    assert v.shape == (len(a.vertices) + len(b.vertices), 3)
+    assert f.shape == (len(a.faces) + len(b.faces), 3) and f.max() == len(v) - 1
