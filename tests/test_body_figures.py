@@ -6,6 +6,7 @@ import matplotlib.image
 import numpy as np
 import pytest
 from matplotlib.figure import Figure
+from numerics import assert_close, assert_near, is_close
 
 from actionkit.cache import Cache
 from actionkit.figures import FigureContext, body_figs, get_figure, make_figures
@@ -27,7 +28,7 @@ def test_figure_functions_return_figures(fig_id, tmp_path):
     assert isinstance(fig, Figure)
     images = [im for ax in fig.axes for im in ax.get_images()]
     assert images, "every panel is an imshow of a render"
-    assert tuple(fig.get_size_inches()) == pytest.approx(IDS[fig_id])
+    assert_close(fig.get_size_inches(), IDS[fig_id])
 
 
 def _draw(out_dir, ids, cache_dir):
@@ -59,9 +60,9 @@ def test_gallery_bodies_follow_the_key():
     v1, b1 = body_figs.gallery_bodies(jax.random.key(0), num=2)
     v2, b2 = body_figs.gallery_bodies(jax.random.key(1), num=2)
     assert v1.shape == (2, 6892, 3) and b1.shape == (2, 10)
-    assert not np.allclose(b1, b2)
-    # every body stands on the shared floor
-    np.testing.assert_allclose(v1[..., 1].min(axis=1), 0.0, atol=1e-6)
+    assert not is_close(b1, b2)
+    # every body stands on the shared floor: shifted down by its lowest point
+    assert_close(v1[..., 1].min(axis=1), 0.0, scale=np.abs(v1[..., 1]).max(), dtype=v1.dtype)
 
 
 def test_pose_blend_comparison_is_consistent():
@@ -70,5 +71,7 @@ def test_pose_blend_comparison_is_consistent():
     # the three skinnings agree away from the bent joints (the head, bound to one joint)
     head = np.argmax(np.asarray(model.weights), axis=1) == body_figs.SMPL_JOINT_NAMES.index("head")
     for k in ("lbs", "lbs_blend"):
-        assert np.abs(out[k][head] - out["dqs"][head]).max() < 2e-3
+        assert_near(out[k][head], out["dqs"][head], atol=2e-3, err_msg=k,
+                    why="head vertices are skinned (almost) to one joint only, and "
+                        "its pose correctives are small: within 2 mm")  # fmt: skip
     assert np.abs(out["lbs"] - out["dqs"]).max() > 5e-3  # but the stressed arm differs

@@ -6,6 +6,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 from jax.test_util import check_grads
+from numerics import assert_close
 from reference import numpy_smpl
 from scipy.spatial.transform import Rotation
 
@@ -34,10 +35,12 @@ def test_matches_numpy_reference(toy_model):
             arrays, np.asarray(pose[i], np.float64), np.asarray(betas[i], np.float64),
             np.asarray(transl[i], np.float64),
         )  # fmt: skip
-        np.testing.assert_allclose(out.vertices[i], verts, atol=2e-5)
-        np.testing.assert_allclose(out.joints[i], joints, atol=2e-5)
+        # float32 against float64, at the size of the posed coordinates (transl included)
+        size = float(np.abs(verts).max())
+        assert_close(out.vertices[i], verts, scale=size)
+        assert_close(out.joints[i], joints, scale=size)
         world[:, :3, 3] += np.asarray(transl[i])
-        np.testing.assert_allclose(out.joint_transforms[i], world, atol=2e-5)
+        assert_close(out.joint_transforms[i], world, scale=size)
 
 
 def test_fewer_betas_use_leading_components(toy_model):
@@ -45,16 +48,16 @@ def test_fewer_betas_use_leading_components(toy_model):
     padded = jnp.concatenate([betas, jnp.zeros(6)])
     a = smpl_forward(toy_model, pose, betas).vertices
     b = smpl_forward(toy_model, pose, padded).vertices
-    np.testing.assert_allclose(a, b, atol=1e-6)
+    assert_close(a, b)
     verts, _, _ = numpy_smpl(toy_model.to_arrays(), np.asarray(pose, np.float64),
                              np.asarray(betas, np.float64), np.zeros(3))  # fmt: skip
-    np.testing.assert_allclose(a, verts, atol=2e-5)
+    assert_close(a, verts)
 
 
 def test_rest_pose_is_template(toy_model):
     out = smpl_forward(toy_model, jnp.zeros(72))
-    np.testing.assert_allclose(out.vertices, toy_model.v_template, atol=1e-6)
-    np.testing.assert_allclose(out.joints, toy_model.J_regressor @ toy_model.v_template, atol=1e-6)
+    assert_close(out.vertices, toy_model.v_template)
+    assert_close(out.joints, toy_model.J_regressor @ toy_model.v_template)
 
 
 def test_root_rotation_is_rigid(toy_model):
@@ -65,19 +68,17 @@ def test_root_rotation_is_rigid(toy_model):
     rmat = Rotation.from_rotvec(np.asarray(w, np.float64)).as_matrix()
     root = np.asarray(toy_model.J_regressor[0] @ toy_model.v_template, np.float64)
     want = (np.asarray(toy_model.v_template, np.float64) - root) @ rmat.T + root
-    np.testing.assert_allclose(out.vertices, want, atol=1e-5)
+    assert_close(out.vertices, want)
 
 
 def test_translation_shifts_everything(toy_model):
     pose, betas, transl = random_inputs(jax.random.key(3))
     a = smpl_forward(toy_model, pose, betas)
     b = smpl_forward(toy_model, pose, betas, transl)
-    np.testing.assert_allclose(
-        b.vertices - a.vertices, np.broadcast_to(transl, a.vertices.shape), atol=1e-5
-    )
-    np.testing.assert_allclose(
-        b.joints - a.joints, np.broadcast_to(transl, a.joints.shape), atol=1e-5
-    )
+    # differences of coordinates: the rounding is that of the coordinates themselves
+    size = max(float(jnp.abs(a.vertices).max()), float(jnp.abs(b.vertices).max()))
+    assert_close(b.vertices - a.vertices, np.broadcast_to(transl, a.vertices.shape), scale=size)
+    assert_close(b.joints - a.joints, np.broadcast_to(transl, a.joints.shape), scale=size)
 
 
 def test_jit_vmap_and_plain_agree(toy_model):
@@ -87,10 +88,10 @@ def test_jit_vmap_and_plain_agree(toy_model):
     mapped = jax.vmap(smpl_forward, in_axes=(None, 0, 0, 0))(toy_model, pose, betas, transl)
     one_by_one = [smpl_forward(toy_model, pose[i], betas[i], transl[i]) for i in range(5)]
     for other in (jitted, mapped):
-        for x, y in zip(plain, other):
-            np.testing.assert_allclose(x, y, rtol=1e-6, atol=1e-6)  # float32 rounding only
+        for name, x, y in zip(plain._fields, plain, other):
+            assert_close(x, y, err_msg=name)  # float32 rounding only, fused differently
     for i, single in enumerate(one_by_one):
-        np.testing.assert_allclose(single.vertices, plain.vertices[i], rtol=1e-6, atol=1e-6)
+        assert_close(single.vertices, plain.vertices[i])
 
 
 def test_leading_dims_broadcast(toy_model):
@@ -100,9 +101,7 @@ def test_leading_dims_broadcast(toy_model):
     assert out.vertices.shape == (2, 3, toy_model.num_vertices, 3)
     assert out.joints.shape == (2, 3, 24, 3)
     assert out.joint_transforms.shape == (2, 3, 24, 4, 4)
-    np.testing.assert_allclose(
-        out.vertices[1, 2], smpl_forward(toy_model, pose[1, 2], betas).vertices, atol=1e-6
-    )
+    assert_close(out.vertices[1, 2], smpl_forward(toy_model, pose[1, 2], betas).vertices)
 
 
 def test_gradients_match_finite_differences():
@@ -113,6 +112,8 @@ def test_gradients_match_finite_differences():
         )
         weights = jax.random.normal(jax.random.key(9), (60, 3), jnp.float64)
         loss = lambda p, b, t: jnp.sum(weights * smpl_forward(model, p, b, t).vertices)  # noqa: E731
+        # check_grads's own comparison: a finite-difference bound (eps = 1e-6 in
+        # float64), not rounding
         check_grads(
             loss,
             (pose, betas, transl),
@@ -150,10 +151,10 @@ def test_forward_kinematics_on_a_chain():
     quarter = Rotation.from_rotvec([0, 0, np.pi / 2]).as_matrix()
     rots = jnp.asarray(np.stack([quarter] * 3), jnp.float32)
     world = forward_kinematics(rots, rest, (-1, 0, 1))
-    np.testing.assert_allclose(world[:, :3, 3], [[0, 0, 0], [0, 1, 0], [-1, 1, 0]], atol=1e-6)
-    np.testing.assert_allclose(
-        world[2, :3, :3], Rotation.from_rotvec([0, 0, 3 * np.pi / 2]).as_matrix(), atol=1e-6
-    )
+    # translations are composed from the 2 m rest offsets
+    assert_close(world[:, :3, 3], [[0, 0, 0], [0, 1, 0], [-1, 1, 0]], scale=2.0)
+    assert_close(world[2, :3, :3], Rotation.from_rotvec([0, 0, 3 * np.pi / 2]).as_matrix(),
+                 scale=1.0)  # fmt: skip
     with pytest.raises(ValueError, match=r"parents\[2\]: expected a parent index in \[0, 2\)"):
         forward_kinematics(rots, rest, (-1, 0, 2))
 
@@ -235,9 +236,11 @@ def test_model_arrays_are_validated(toy_model):
 def test_smpl_tree_and_random_model_are_valid(toy_model):
     assert toy_model.parents == SMPL_PARENTS
     w = np.asarray(toy_model.weights)
-    assert np.all(w >= 0) and np.allclose(w.sum(1), 1, atol=1e-6)
+    assert np.all(w >= 0)
+    assert_close(w.sum(1), 1.0, scale=1.0)
     r = np.asarray(toy_model.J_regressor)
-    assert np.all(r >= 0) and np.allclose(r.sum(1), 1, atol=1e-6)
+    assert np.all(r >= 0)
+    assert_close(r.sum(1), 1.0, scale=1.0)
     same = random_model(jax.random.key(0), num_vertices=300, num_betas=10)
     for a, b in zip(jax.tree.leaves(toy_model), jax.tree.leaves(same)):
         np.testing.assert_array_equal(a, b)

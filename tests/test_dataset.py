@@ -6,6 +6,7 @@ import pickle
 import jax
 import numpy as np
 import pytest
+from numerics import assert_close
 
 from actionkit.body_model import smpl_forward
 from actionkit.motion.clip import MotionClip
@@ -100,9 +101,9 @@ def test_batch_shapes_dtypes_and_values(dataset, clips, toy_model):
         clip = clips[c]
         ref = smpl_forward(toy_model, clip.pose[s : s + W], clip.betas[None, :],
                            clip.transl[s : s + W]).joints  # fmt: skip
-        np.testing.assert_allclose(b.joints3d[i], ref, atol=1e-5)
+        assert_close(b.joints3d[i], ref)
     # without real 2D, keypoints are the joints projected by the default camera
-    np.testing.assert_allclose(b.keypoints2d[0], b.joints3d[0, :, :, :2], atol=1e-6)
+    assert_close(b.keypoints2d[0], b.joints3d[0, :, :, :2])
     assert np.array_equal(win.batch(slice(0, 4)).start, [0, 1, 2, 3])
 
 
@@ -198,7 +199,7 @@ def test_load_humanact12(tmp_path):
     assert len(HUMANACT12_ACTIONS) == 12
     np.testing.assert_array_equal(clips[1].pose, data["poses"][1])
     j = data["joints3D"][1]
-    np.testing.assert_allclose(clips[1].transl, j[:, 0] - j[0, 0])
+    assert_close(clips[1].transl, j[:, 0] - j[0, 0])
     assert clips[0].betas.shape == (10,) and not clips[0].betas.any()
     assert "joints3D" not in clips[0].meta and clips[0].meta["has_joints3d"]
     assert load_humanact12(tmp_path / "ha12.pkl", fps=12.5)[0].fps == 12.5

@@ -7,6 +7,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from numerics import assert_close, assert_near, is_close, rounding_tolerance
 
 from actionkit.body_model import (
     linear_blend_skinning,
@@ -66,10 +67,12 @@ def test_sample_poses():
     poses = np.asarray(sample_poses(jax.random.key(0), 500, scale=0.4))
     assert poses.shape == (500, 72) and poses.dtype == np.float32
     np.testing.assert_array_equal(poses[:, :3], 0.0)  # the root is never posed
-    assert np.abs(poses).max() <= 0.8 + 1e-6  # truncated at two standard deviations
-    assert 0.3 < poses[:, 3:].std() < 0.4  # a truncated N(0, 0.4^2) has std 0.35
+    # truncated at two standard deviations (2 x 0.4, rounded to float32)
+    assert np.abs(poses).max() <= 0.8 + rounding_tolerance(poses, scale=0.8, ulps=2)
+    assert_near(poses[:, 3:].std(), 0.35, atol=0.05,
+                why="a truncated N(0, 0.4^2) has std 0.35; 34,500 samples")  # fmt: skip
     np.testing.assert_array_equal(poses, sample_poses(jax.random.key(0), 500, scale=0.4))
-    assert not np.allclose(poses, sample_poses(jax.random.key(1), 500, scale=0.4))
+    assert not is_close(poses, sample_poses(jax.random.key(1), 500, scale=0.4))
     elbows = np.asarray(sample_poses(jax.random.key(0), 10, joints=["left_elbow", 19]))
     moved = np.flatnonzero(np.abs(elbows.reshape(10, 24, 3)).sum((0, 2)))
     np.testing.assert_array_equal(moved, [18, 19])
@@ -119,27 +122,29 @@ def test_fitted_posedirs_through_smpl_forward(model, fitted):
     assert dqs_error_mm(with_fit, key) < 0.8 * dqs_error_mm(zero, key)
     # zero at the rest pose by construction: the pose feature is zero there
     rest = smpl_forward(with_fit, jnp.zeros(72)).vertices
-    np.testing.assert_allclose(rest, smpl_forward(zero, jnp.zeros(72)).vertices, atol=1e-7)
+    np.testing.assert_array_equal(rest, smpl_forward(zero, jnp.zeros(72)).vertices)
 
 
 def test_fit_is_deterministic(model):
     kw = dict(num_poses=300, locality=False, progress=False)
     a, ra = fit_pose_blend_shapes(model, jax.random.key(3), **kw)
     b, rb = fit_pose_blend_shapes(model, jax.random.key(3), batch=64, **kw)
-    np.testing.assert_allclose(a, b, atol=1e-6)  # batching does not change the answer
-    assert {k: v for k, v in ra.items() if k != "seconds"} == pytest.approx(
-        {k: v for k, v in rb.items() if k != "seconds"}, rel=1e-5
-    )
+    assert_close(a, b)  # batching does not change the answer
+    assert ra.keys() == rb.keys()
+    for k in ra.keys() - {"seconds"}:
+        assert_close(ra[k], rb[k], dtype=np.float32, err_msg=k)  # float32 fits, reported as floats
     c, _ = fit_pose_blend_shapes(model, jax.random.key(4), **kw)
-    assert not np.allclose(a, c)
+    assert not is_close(a, c)
 
 
 def test_lbs_target_needs_no_correctives(model):
     posedirs, report = fit_pose_blend_shapes(
         model, jax.random.key(5), num_poses=200, target=linear_blend_skinning, progress=False
     )
-    assert report["lbs_mean_mm"] < 1e-4
-    assert float(jnp.abs(posedirs).max()) < 1e-6
+    # target and model skin alike: only float32 rounding of the coordinates remains
+    size = float(jnp.abs(model.v_template).max())  # metres
+    assert_close(report["lbs_mean_mm"], 0.0, scale=1e3 * size, dtype=np.float32)
+    assert_close(posedirs, 0.0, scale=size)
 
 
 def test_local_features():
@@ -212,22 +217,32 @@ def test_regressor_recovers_convex_combinations():
     regressor, report = fit_joint_regressor(shapes, joints, support=16, key=jax.random.key(0))
     assert regressor.shape == (6, 200) and regressor.dtype == np.float64
     assert (regressor >= 0).all()
-    np.testing.assert_allclose(regressor.sum(1), 1.0, atol=1e-12)
-    np.testing.assert_allclose(regressor, truth, atol=1e-6)
+    assert_close(regressor.sum(1), 1.0, scale=1.0)  # renormalised in float64
+    assert_near(regressor, truth, atol=1e-6,
+                why="NNLS recovers the noiseless weights; its sum row (1e3 x the data) "
+                    "and the 2 cm offsets amplify float64 rounding")  # fmt: skip
     np.testing.assert_array_equal(report["nonzeros"], 3)
     assert report["num_train"] == 24 and report["num_holdout"] == 6
-    assert report["holdout_max_mm"] < 1e-3 and report["joint_mean_mm"].shape == (6,)
+    assert report["joint_mean_mm"].shape == (6,)
+    assert_near(report["holdout_max_mm"], 0.0, atol=1e-3,
+                why="held-out shapes follow the same exact combinations")  # fmt: skip
 
 
 def test_regressor_with_noise_stays_sparse_and_close():
     shapes, joints, truth = synthetic_shapes(seed=1)
     noisy = joints + 0.002 * np.random.default_rng(2).normal(size=joints.shape)  # 2 mm
     regressor, report = fit_joint_regressor(shapes, noisy, support=32)  # last shapes held out
-    assert (regressor >= 0).all() and np.allclose(regressor.sum(1), 1.0)
+    assert (regressor >= 0).all()
+    assert_close(regressor.sum(1), 1.0, scale=1.0)
     assert (report["nonzeros"] <= 32).all()
     assert 1.0 < report["holdout_mean_mm"] < 6.0  # about the noise's own size
     clean = np.linalg.norm(np.einsum("jv,nvc->njc", regressor, shapes) - joints, axis=-1)
-    assert clean.mean() < 0.002
+    assert_near(
+        clean.mean(),
+        0.0,
+        atol=0.002,
+        why="fitted through 2 mm noise, it predicts the clean joints to within 2 mm",
+    )
 
 
 def test_regressor_errors():

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
+from numerics import assert_close, assert_near
 
 from actionkit.makehuman import assets as A
 from actionkit.makehuman import macro as M
@@ -80,9 +81,9 @@ def test_vertex_group_ranges_are_inclusive_and_match_the_obj(mesh):
 def test_mesh_orientation_and_size(mesh):
     body = mesh.vertices[mesh.body_vertices]
     # Y up: the feet are the lowest points, the crown of the head the highest
-    assert body[:, 1].min() == pytest.approx(-8.1676)
-    assert body[:, 1].max() == pytest.approx(8.4913)
-    assert M.stature(mesh.vertices, mesh) == pytest.approx(1.66589)  # metres
+    assert_close(body[:, 1].min(), -8.1676)  # as written in base.obj
+    assert_close(body[:, 1].max(), 8.4913)
+    assert_close(M.stature(mesh.vertices, mesh), 1.66589)  # metres: (8.4913 + 8.1676) dm
     # faces +Z: the nose tip is the head's most forward point, on the mid line
     head = body[body[:, 1] > 6.5]
     nose = head[head[:, 2].argmax()]
@@ -105,8 +106,8 @@ def test_mirror_is_an_exact_x_flip(mesh):
 
 def test_coordinate_conversion_round_trips():
     p = np.random.default_rng(0).normal(size=(5, 3))
-    np.testing.assert_allclose(A.blender_to_mesh(A.mesh_to_blender(p)), p)
-    np.testing.assert_allclose(A.mesh_to_blender([1.0, 2.0, 3.0]), [0.1, -0.3, 0.2])
+    assert_close(A.blender_to_mesh(A.mesh_to_blender(p)), p)
+    assert_close(A.mesh_to_blender([1.0, 2.0, 3.0]), [0.1, -0.3, 0.2])
 
 
 # ------------------------------------------------------------------ rig, weights, pose
@@ -127,10 +128,12 @@ def test_rig_is_topological(rig, mesh):
 def test_joint_positions_of_the_base_mesh(rig, mesh):
     joints = A.joint_positions(mesh.vertices, mesh, rig)
     cube = mesh.groups["joint-l-knee"]
-    np.testing.assert_allclose(joints["joint-l-knee"], mesh.vertices[cube].mean(0))
+    assert_close(joints["joint-l-knee"], mesh.vertices[cube].mean(0))
     # batched vertices give batched joints
     both = A.joint_positions(np.stack([mesh.vertices, mesh.vertices + 1.0]), mesh, rig)
-    np.testing.assert_allclose(both["joint-head"][1] - both["joint-head"][0], 1.0)
+    assert_close(
+        both["joint-head"][1] - both["joint-head"][0], 1.0, scale=np.abs(mesh.vertices).max() + 1.0
+    )  # a difference of coordinates
     # the rig's default positions are NOT those of base.obj but of MakeHuman's
     # default human (base + the ethnic targets in equal thirds, see the next test);
     # on the bare base mesh they are off by up to ~6 cm
@@ -151,7 +154,9 @@ def test_joint_positions_match_the_rig_defaults(rig, mesh):
     for bone in rig.values():
         for end in (bone.head, bone.tail):
             expected = A.blender_to_mesh(end.default_position)
-            np.testing.assert_allclose(joints[end.name], expected, atol=0.02, err_msg=end.name)
+            assert_near(joints[end.name], expected, atol=0.02, err_msg=end.name,
+                        why="the rig stores the default human's joints: measured max "
+                            "1.3 mm, bound 2 mm (0.02 dm)")  # fmt: skip
 
 
 def test_weights(rig, mesh):
@@ -160,10 +165,14 @@ def test_weights(rig, mesh):
     assert W.shape == (N_VERTICES, 31)
     assert (W >= 0).all()
     assert ((W > 0).sum(1) <= 8).all()
-    np.testing.assert_allclose(W.sum(1), 1.0, rtol=0, atol=1e-12)
-    # raw rows already sum to 1 up to the file's rounding (found: 0.99990 .. 1.0000002)
+    assert_close(W.sum(1), 1.0, scale=1.0)  # normalised in float64
     _, raw = A.load_weights(mesh, rig, normalize=False)
-    assert np.abs(raw.sum(1) - 1).max() < 2e-4
+    assert_near(
+        raw.sum(1),
+        1.0,
+        atol=2e-4,
+        why="raw rows sum to 1 up to the file's rounding (found: 0.99990 .. 1.0000002)",
+    )
     # every bone drives some body vertex
     assert (raw[mesh.body_vertices].max(0) > 0).all()
 
@@ -174,7 +183,7 @@ def test_tpose(rig):
     for angles in pose.values():
         assert angles.shape == (3,) and (np.abs(angles) < math.pi).all()
     # left and right mirror each other: same x, opposite y and z
-    np.testing.assert_allclose(pose["LeftArm"], pose["RightArm"] * [1, -1, -1])
+    assert_close(pose["LeftArm"], pose["RightArm"] * [1, -1, -1])
 
 
 # ------------------------------------------------------------------ targets
@@ -186,7 +195,7 @@ def test_read_target(tmp_path):
         f.write("# a comment\n3 0.1 -0.2 .3\n\n7 1 2 3  # trailing comment\n")
     idx, d = A.read_target(p)
     np.testing.assert_array_equal(idx, [3, 7])
-    np.testing.assert_allclose(d, [[0.1, -0.2, 0.3], [1, 2, 3]])
+    assert_close(d, [[0.1, -0.2, 0.3], [1, 2, 3]])
     assert A.read_target(p)[0] is idx  # cached
     empty = tmp_path / "empty.target"
     empty.write_text("# nothing\n")
@@ -238,13 +247,13 @@ def test_target_weights_partition(params):
     assert all(v > 0 for v in w.values())
     assert all((M.MACRO_DIR / name).exists() for name in w)
     # gender x age x muscle x weight: both sides always have files -> sums to 1
-    assert _total(w, "universal-") == pytest.approx(1.0)
+    assert_close(_total(w, "universal-"), 1.0)
     if M.race_targets_available():
-        assert sum(v for n, v in w.items() if n.split("-")[0] in M.RACES) == pytest.approx(1.0)
+        assert_close(sum(v for n, v in w.items() if n.split("-")[0] in M.RACES), 1.0)
     # height / proportions: the average side has no file -> sum = the other side's weight
     for var, folder in (("height", "height/"), ("proportions", "proportions/")):
         side = sum(x for _, x in M.variable_components(var, getattr(params, var)))
-        assert _total(w, folder) == pytest.approx(side)
+        assert_close(_total(w, folder), side, err_msg=var)
 
 
 def test_variable_components_follow_macro_json():
@@ -255,9 +264,9 @@ def test_variable_components_follow_macro_json():
             for t in (0.25, 0.5):
                 got = dict(M.variable_components(var, lo + t * (hi - lo)))
                 if part["low"]:
-                    assert got[part["low"]] == pytest.approx(1 - t)
+                    assert_close(got[part["low"]], 1 - t, scale=1.0)
                 if part["high"]:
-                    assert got[part["high"]] == pytest.approx(t)
+                    assert_close(got[part["high"]], t, scale=1.0)
 
 
 def test_gender_moves_weight_from_female_to_male_files():
@@ -268,7 +277,7 @@ def test_gender_moves_weight_from_female_to_male_files():
 
     assert female_share(0.0) > 0.98 and female_share(1.0) < 0.02
     assert female_share(0.0) > female_share(0.3) > female_share(0.7) > female_share(1.0)
-    assert female_share(0.5) == pytest.approx(0.5)
+    assert_close(female_share(0.5), 0.5)
 
 
 @pytest.mark.parametrize(
@@ -303,7 +312,9 @@ def test_sampling_and_shapes_are_deterministic_and_fast():
     V = M.shape_vertices_batch(pop)
     assert V.shape == (300, N_VERTICES, 3)
     assert time.perf_counter() - start < 20  # measured: ~2 s including the basis load
-    np.testing.assert_allclose(V[7], M.shape_vertices(pop[7]), atol=1e-5)
+    # displacements (< 1 dm) summed in float32 over ~200 targets, in BLAS's order: 64 ulps
+    disp = np.abs(M.shape_vertices(pop[7]) - A.load_base_mesh().vertices).max()
+    assert_close(V[7], M.shape_vertices(pop[7]), scale=disp, ulps=64, dtype=np.float32)
     np.testing.assert_array_equal(M.shape_vertices(pop[7]), M.shape_vertices(pop[7]))
     assert np.isfinite(V).all()
 
@@ -312,11 +323,16 @@ def test_default_params_give_the_base_mesh_without_ethnic_targets(mesh):
     v = M.shape_vertices(M.MacroParams())
     if not M.race_targets_available():
         # every average target is empty and the tiny max-muscle/weight share is 2e-5
-        np.testing.assert_allclose(v, mesh.vertices, atol=1e-3)
+        assert_near(
+            v,
+            mesh.vertices,
+            atol=1e-3,
+            why="the 2e-5 max-muscle/weight share moves no vertex by 1e-3 dm",
+        )
     base = np.zeros_like(mesh.vertices)
-    np.testing.assert_allclose(
-        M.shape_vertices(M.MacroParams(), base), v - mesh.vertices, atol=1e-5
-    )
+    # the same float32 displacement, added to the base in float64 or not
+    assert_close(M.shape_vertices(M.MacroParams(), base), v - mesh.vertices,
+                 scale=np.abs(mesh.vertices).max())  # fmt: skip
 
 
 def test_tall_man_is_taller_than_short_woman(mesh):
@@ -325,4 +341,9 @@ def test_tall_man_is_taller_than_short_woman(mesh):
     assert tall > 2.2 and short < 1.4  # metres (measured 2.37 and 1.31)
     # the feet stay on the same floor: height targets grow the body upwards
     for v in (M.shape_vertices(M.MacroParams(height=h)) for h in (0, 1)):
-        assert v[mesh.body_vertices, 1].min() == pytest.approx(-8.17, abs=0.05)
+        assert_near(
+            v[mesh.body_vertices, 1].min(),
+            -8.17,
+            atol=0.05,
+            why="height targets grow the body upwards: the soles move < 0.05 dm",
+        )

@@ -3,6 +3,7 @@
 import jax
 import numpy as np
 from matplotlib.figure import Figure
+from numerics import assert_near
 
 from actionkit.cache import Cache
 from actionkit.figures import motion_figs
@@ -18,7 +19,12 @@ def test_retarget_error_figure_matches_manifest(tmp_path):
     mean, peak = motion_figs.joint_errors(manifest)
     assert mean.shape == (len(clips), 24) and np.all(peak >= mean)
     rows = manifest["clips"]
-    np.testing.assert_allclose(mean.mean(1), [r["mean_mm"] for r in rows], atol=0.05)
+    assert_near(
+        mean.mean(1),
+        [r["mean_mm"] for r in rows],
+        atol=0.05,
+        why="the manifest rounds per-joint and clip means to 0.01 mm",
+    )
     fig = get_figure("retarget_error").func(_ctx(tmp_path))
     assert isinstance(fig, Figure) and len(fig.axes[0].patches) == 24  # one bar per joint
 

@@ -3,9 +3,13 @@
 import colour
 import numpy as np
 import pytest
+from numerics import assert_near
 
 from actionkit import palettes
 from actionkit.skeleton import SMPL_JOINT_NAMES
+
+# the kit's own Oklab and sRGB gamut mapping, measured with colour-science's Oklab
+LIGHTNESS = "Oklch lightness target, met to 2e-3"
 
 
 def oklch(rgb):
@@ -31,10 +35,16 @@ def test_categorical_shape_range_and_distinct(n):
 @pytest.mark.parametrize("lightness,chroma,offset", [(0.72, 0.12, 0.0), (0.6, 0.08, 40.0)])
 def test_categorical_equal_lightness_even_hues(lightness, chroma, offset):
     lch = oklch(palettes.categorical(8, lightness, chroma, hue_offset=offset))
-    np.testing.assert_allclose(lch[:, 0], lightness, atol=2e-3)
-    np.testing.assert_allclose(lch[:, 1], chroma, atol=2e-3)  # in gamut: chroma kept
-    np.testing.assert_allclose(hue_gaps(lch[:, 2]), 45.0, atol=0.5)
-    assert abs(hue_gaps([offset, lch[0, 2]])[0]) < 0.5
+    assert_near(lch[:, 0], lightness, atol=2e-3, why=LIGHTNESS)
+    assert_near(
+        lch[:, 1],
+        chroma,
+        atol=2e-3,  # in gamut: chroma kept
+        why="in gamut, the Oklch chroma target is kept to < 2e-3",
+    )
+    assert_near(hue_gaps(lch[:, 2]), 45.0, atol=0.5, why="evenly spaced Oklch hues, to 0.5 degree")
+    assert_near(hue_gaps([offset, lch[0, 2]])[0], 0.0, atol=0.5,
+                why="the first hue sits at the offset, to 0.5 degree")  # fmt: skip
 
 
 def test_out_of_gamut_loses_chroma_not_lightness_or_hue():
@@ -42,8 +52,15 @@ def test_out_of_gamut_loses_chroma_not_lightness_or_hue():
     rgb = palettes.categorical(6, lightness=0.85, chroma=want)
     assert np.all((rgb >= 0) & (rgb <= 1))
     lch = oklch(rgb)
-    np.testing.assert_allclose(lch[:, 0], 0.85, atol=2e-3)  # hard clipping would move these
-    np.testing.assert_allclose(hue_gaps(lch[:, 2]), 60.0, atol=0.5)
+    # hard clipping would move these
+    assert_near(lch[:, 0], 0.85, atol=2e-3, why="gamut mapping reduces chroma only: "
+                "lightness stays within 2e-3 of its target")  # fmt: skip
+    assert_near(
+        hue_gaps(lch[:, 2]),
+        60.0,
+        atol=0.5,
+        why="gamut mapping reduces chroma only: hues stay evenly spaced, to 0.5 degree",
+    )
     assert np.all(lch[:, 1] <= want + 1e-3) and np.any(lch[:, 1] < want - 0.05)
     # the reduced chroma is the most sRGB holds: a little more goes out of gamut
     more = colour.XYZ_to_sRGB(
@@ -58,8 +75,8 @@ def test_sequential_ramps_lightness_at_one_hue():
     rgb = palettes.sequential(7, hue=250.0, lightness=(0.9, 0.4))
     assert rgb.shape == (7, 3) and np.all((rgb >= 0) & (rgb <= 1))
     lch = oklch(rgb)
-    np.testing.assert_allclose(lch[:, 0], np.linspace(0.9, 0.4, 7), atol=2e-3)
-    np.testing.assert_allclose(lch[:, 2], 250.0, atol=0.5)
+    assert_near(lch[:, 0], np.linspace(0.9, 0.4, 7), atol=2e-3, why=LIGHTNESS)
+    assert_near(lch[:, 2], 250.0, atol=0.5, why="one Oklch hue for the ramp, to 0.5 degree")
 
 
 def test_joint_colors_one_hue_family_per_limb():
@@ -76,7 +93,8 @@ def test_joint_colors_one_hue_family_per_limb():
     family = {}
     for limb in palettes.LIMBS:
         h = hue[[j for j, lb in enumerate(limbs) if lb == limb]]
-        assert np.ptp(h) < 1.0, limb  # one hue per limb ...
+        assert_near(np.ptp(h), 0.0, atol=1.0, err_msg=limb,  # one hue per limb ...
+                    why="a limb's joints share one Oklch hue, to 1 degree")  # fmt: skip
         family[limb] = h[0]
     fam = np.array(list(family.values()))
     apart = np.abs((fam[:, None] - fam[None] + 180.0) % 360.0 - 180.0) + 360.0 * np.eye(len(fam))

@@ -8,6 +8,7 @@ import warnings
 import numpy as np
 import pytest
 import trimesh
+from numerics import assert_near
 from PIL import Image
 
 from actionkit import render
@@ -46,9 +47,13 @@ def test_size_dtype_and_framing(body):
     h, w = bbox(mask)
     # the camera fits the height: 5% margin top and bottom; width in proportion
     assert 0.85 * SIZE[1] <= h <= 0.95 * SIZE[1]
-    assert w / h == pytest.approx(EXTENTS[0] / EXTENTS[1], rel=0.15)
+    aspect = EXTENTS[0] / EXTENTS[1]
+    assert_near(w / h, aspect, atol=0.15 * aspect,
+                why="a silhouette's bounding box in whole pixels, edges shaded: 15 %")  # fmt: skip
     rows, cols = np.nonzero(mask)
-    assert abs(cols.mean() - SIZE[0] / 2) < 3 and abs(rows.mean() - SIZE[1] / 2) < 3
+    centred = "the camera centres the body: the silhouette's centroid within 3 px"
+    assert_near(cols.mean(), SIZE[0] / 2, atol=3, why=centred)
+    assert_near(rows.mean(), SIZE[1] / 2, atol=3, why=centred)
 
 
 @needs_pyvista
@@ -57,7 +62,8 @@ def test_views_differ_and_match_their_angles(body):
     side = render.render_mesh(*body, window_size=SIZE, view="side")
     _, w_front = bbox(silhouette(front))
     _, w_side = bbox(silhouette(side))
-    assert w_front / w_side == pytest.approx(EXTENTS[0] / EXTENTS[2], rel=0.15)
+    assert_near(w_front / w_side, EXTENTS[0] / EXTENTS[2], atol=0.15 * EXTENTS[0] / EXTENTS[2],
+                why="widths of silhouettes in whole pixels, edges shaded: 15 %")  # fmt: skip
     assert np.array_equal(render.render_mesh(*body, window_size=SIZE, view=(-90, 0)), side)
     top = render.render_mesh(*body, window_size=SIZE, view="top")
     assert bbox(silhouette(top))[0] < 0.5 * SIZE[1]  # from above the tall body is short
@@ -140,7 +146,12 @@ def test_bounds_give_one_scale(body):
     big = render.render_mesh(v, f, bounds=bounds, window_size=SIZE)
     small = render.render_mesh(v * [1, 0.5, 1], f, bounds=bounds, window_size=SIZE)
     h_big, h_small = bbox(silhouette(big))[0], bbox(silhouette(small))[0]
-    assert h_small / h_big == pytest.approx(0.5, abs=0.05)
+    assert_near(
+        h_small / h_big,
+        0.5,
+        atol=0.05,
+        why="heights of silhouettes in whole pixels (~70 and ~140 px), edges shaded",
+    )
 
 
 @needs_pyvista
@@ -227,7 +238,9 @@ def test_matplotlib_fallback(body):
     mask = silhouette(img)
     assert mask.mean() > 0.15
     h, w = bbox(mask)
-    assert 0.85 * SIZE[1] <= h and w / h == pytest.approx(EXTENTS[0] / EXTENTS[1], rel=0.2)
+    assert 0.85 * SIZE[1] <= h
+    assert_near(w / h, EXTENTS[0] / EXTENTS[1], atol=0.2 * EXTENTS[0] / EXTENTS[1],
+                why="matplotlib's polygons in whole pixels, no antialiasing: 20 %")  # fmt: skip
     odd = render.render_mesh_matplotlib(*body, window_size=(101, 77), joints=np.zeros((1, 3)))
     assert odd.shape == (77, 101, 3)
     if pyvista_ok:  # the same camera: the silhouettes overlap almost exactly

@@ -4,6 +4,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from numerics import assert_close, assert_near
 
 from actionkit.body_model import smpl_forward
 from actionkit.makehuman.build import load_body
@@ -34,7 +35,13 @@ def test_recovers_known_smpl_motion(body):
     transl = jnp.concatenate([t, 0.9 + 0.0 * t, -t], axis=1)
     target = np.asarray(smpl_forward(body, pose, betas, transl).joints)
     _, fit_betas, _, report = retarget(target, body, config=FAST, progress=False)
-    assert report["mean_mm"] < 10.0, report
+    assert_near(
+        report["mean_mm"],
+        0.0,
+        atol=10.0,
+        err_msg=str(report),
+        why="the body's own motion, refitted in the FAST config: mean joint error (mm)",
+    )
     assert fit_betas.shape == (10,) and set(report["per_joint_mean_mm"]) == set(SMPL_JOINT_NAMES)
 
 
@@ -47,14 +54,16 @@ def test_unwrap_removes_2pi_jumps():
     angles = np.linspace(0.0, 3 * np.pi, 40)  # one turn and a half about y
     canonical = np.stack([np.zeros(40), np.mod(angles + np.pi, 2 * np.pi) - np.pi, np.zeros(40)], 1)
     out = unwrap_axis_angle(canonical)
-    assert np.max(np.abs(np.diff(out[:, 1]))) < 0.3
+    # the original turn comes back: no 2 pi jumps, float64 rounding at 3 pi
+    want = np.stack([np.zeros(40), angles, np.zeros(40)], 1)
+    assert_close(out, want, scale=3 * np.pi)
 
 
 def test_downsample_120_to_30():
     x = np.arange(343 * 2, dtype=float).reshape(343, 2)  # 02_01 after its T-pose frame
     y = cmu.downsample(x)
     assert y.shape == (85, 2)
-    np.testing.assert_allclose(y[0], x[:4].mean(0))
+    assert_close(y[0], x[:4].mean(0))
 
 
 def test_asf_names_map_onto_all_smpl_joints():
@@ -69,7 +78,7 @@ def test_asf_names_map_onto_all_smpl_joints():
     ]
     mix = cmu.smpl_mixing(asf)
     assert len(asf) == 31 and mix.shape == (NUM_JOINTS, 31)
-    np.testing.assert_allclose(mix.sum(1), 1.0)
+    assert_close(mix.sum(1), 1.0, scale=1.0)
 
 
 @needs_cmu
@@ -89,7 +98,13 @@ def test_real_clip_retargets(body):
     weights = np.array([cmu.JOINT_WEIGHTS.get(n, 1.0) for n in SMPL_JOINT_NAMES])
     pose, _, transl, report = retarget(target, body, weights=weights, config=FAST, progress=False)
     assert pose.shape == (60, 72) and transl.shape == (60, 3)
-    assert report["mean_mm"] < 30.0, report
+    assert_near(
+        report["mean_mm"],
+        0.0,
+        atol=30.0,
+        err_msg=str(report),
+        why="CMU joints are not SMPL's: mean joint error (mm) of a real clip's fit",
+    )
 
 
 @pytest.mark.skipif(not HAVE_PACKAGE, reason="run `actionkit build-cmu` first")
@@ -102,7 +117,13 @@ def test_packaged_dataset():
         assert clip.name == entry["name"] and clip.fps == 30 and clip.num_frames == entry["frames"]
         assert clip.pose.dtype == np.float32 and np.all(np.isfinite(clip.pose))
         assert set(entry["per_joint_mean_mm"]) == set(SMPL_JOINT_NAMES)
-        assert entry["mean_mm"] < 30.0, entry["file"]
+        assert_near(
+            entry["mean_mm"],
+            0.0,
+            atol=30.0,
+            err_msg=entry["file"],
+            why="CMU joints are not SMPL's: mean joint error (mm) of the packaged fits",
+        )
         assert len(entry["sha256"]) == 64
     # one shape per subject
     by_subject = {}

@@ -5,6 +5,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from numerics import assert_close, assert_near
 from scipy.spatial.transform import Rotation
 
 from actionkit.body_model import linear_blend_skinning
@@ -39,18 +40,16 @@ def test_single_joint_vertices_match_lbs():
     weights = np.eye(5, dtype=np.float32)[np.arange(50) % 5]  # each vertex bound to one joint
     dqs = dual_quaternion_skinning(weights, transforms, vertices)
     lbs = linear_blend_skinning(weights, transforms, vertices)
-    np.testing.assert_allclose(dqs, lbs, atol=1e-5)
+    assert_close(dqs, lbs)
     # and both are exactly the joint's rigid map
     own = np.einsum("vab,vb->va", transforms[np.arange(50) % 5, :, :3], vertices)
-    np.testing.assert_allclose(dqs, own + transforms[np.arange(50) % 5, :, 3], atol=1e-5)
+    assert_close(dqs, own + transforms[np.arange(50) % 5, :, 3])
 
 
 def test_identity_transforms_leave_vertices():
     weights, _, vertices = random_rig(1)
     eye = np.broadcast_to(np.eye(3, 4, dtype=np.float32), (5, 3, 4))
-    np.testing.assert_allclose(
-        dual_quaternion_skinning(weights, eye, vertices), vertices, atol=1e-6
-    )
+    assert_close(dual_quaternion_skinning(weights, eye, vertices), vertices)
 
 
 def test_shared_rotation_is_rigid():
@@ -58,14 +57,13 @@ def test_shared_rotation_is_rigid():
     same = np.stack([transforms[0], transforms[0]])  # two joints, one rigid map
     out = np.asarray(dual_quaternion_skinning(weights, same, vertices))
     dist = lambda x: np.linalg.norm(x[:, None] - x[None], axis=-1)  # noqa: E731
-    np.testing.assert_allclose(dist(out), dist(vertices), atol=1e-5)
+    assert_close(dist(out), dist(vertices), dtype=np.float32)
     # same rotation, different translations: the blend is R v + sum_j w_j t_j, as in LBS
     shifted = same.copy()
     shifted[1, :, 3] += np.array([0.3, -0.2, 0.5], np.float32)
-    np.testing.assert_allclose(
+    assert_close(
         dual_quaternion_skinning(weights, shifted, vertices),
         linear_blend_skinning(weights, shifted, vertices),
-        atol=1e-5,
     )
 
 
@@ -85,9 +83,11 @@ def test_candy_wrapper():
 
     lbs = linear_blend_skinning(weights, transforms, vertices)
     dqs = dual_quaternion_skinning(weights, transforms, vertices)
-    np.testing.assert_allclose(radial(lbs), 0.0, atol=1e-6)  # collapsed onto the axis
-    np.testing.assert_allclose(radial(dqs), radius, rtol=1e-5)  # a 90 degree twist instead
-    np.testing.assert_allclose(np.asarray(dqs)[:, 0], 0.4, atol=1e-6)
+    # float32 skinning of coordinates of this size (radial() itself is float64)
+    rounding = dict(scale=np.abs(vertices).max(), dtype=np.float32)
+    assert_close(radial(lbs), 0.0, **rounding)  # collapsed onto the axis
+    assert_close(radial(dqs), radius, **rounding)  # a 90 degree twist instead
+    assert_close(np.asarray(dqs)[:, 0], 0.4, **rounding)
 
 
 def test_shared_centre_blends_as_nlerp():
@@ -102,7 +102,7 @@ def test_shared_centre_blends_as_nlerp():
     out = dual_quaternion_skinning(weights, transforms, vertices)
     for v in range(3):
         nlerp = Rotation.from_quat(weights[v] @ quats)  # scipy normalises
-        np.testing.assert_allclose(out[v], nlerp.apply(vertices[v] - centre) + centre, atol=1e-5)
+        assert_close(out[v], nlerp.apply(vertices[v] - centre) + centre)
 
 
 def test_antipodal_quaternions():
@@ -111,10 +111,8 @@ def test_antipodal_quaternions():
     flipped = dq.at[2].multiply(-1.0).at[4].multiply(-1.0)  # same rigid maps
     a = apply_dual_quaternion(blend_dual_quaternions(weights, dq), vertices)
     b = apply_dual_quaternion(blend_dual_quaternions(weights, flipped), vertices)
-    np.testing.assert_allclose(a, b, atol=1e-5)
-    np.testing.assert_allclose(
-        a, dual_quaternion_skinning(weights, transforms, vertices), atol=1e-5
-    )
+    assert_close(a, b)
+    assert_close(a, dual_quaternion_skinning(weights, transforms, vertices))
 
 
 def test_hemisphere_takes_the_short_way():
@@ -133,14 +131,20 @@ def test_hemisphere_takes_the_short_way():
         # the blend of (cos, 0, 0, sin) and the flipped -(cos, 0, 0, -sin) of half angle 85
         angle = 2 * np.arctan2(np.sin(half), (weights[v, 1] - weights[v, 2]) * np.cos(half))
         expected = Rotation.from_rotvec([0, 0, angle]).apply(vertices[v])
-        np.testing.assert_allclose(out[v], expected, atol=1e-5)
-        assert abs(np.degrees(angle) - 180) < 3  # the short way, not through 0
+        assert_close(out[v], expected)
+        # the short way, not through 0
+        assert_near(
+            np.degrees(angle),
+            180.0,
+            atol=3.0,
+            why="+-170 degrees blended 60/40 the short way turn 178; through 0 far less",
+        )
 
 
 def test_round_trip():
     _, transforms, _ = random_rig(5)
     back = dual_quaternion_to_rigid(rigid_to_dual_quaternion(transforms))
-    np.testing.assert_allclose(back, transforms, atol=1e-5)
+    assert_close(back, transforms)
 
 
 def test_batched_and_broadcast():
@@ -151,18 +155,18 @@ def test_batched_and_broadcast():
     for i in range(2):
         for k in range(3):
             one = dual_quaternion_skinning(weights, transforms[i, k], vertices[k])
-            np.testing.assert_allclose(out[i, k], one, atol=1e-6)
+            assert_close(out[i, k], one)
     shared = dual_quaternion_skinning(weights, transforms, vertices[0])  # one [V, 3] rest shape
     assert shared.shape == (2, 3, 50, 3)
     one = dual_quaternion_skinning(weights, transforms[1, 2], vertices[0])
-    np.testing.assert_allclose(shared[1, 2], one, atol=1e-6)
+    assert_close(shared[1, 2], one)
 
 
 def test_jit_and_grad():
     weights, transforms, vertices = random_rig(7, lead=(4,))
     plain = dual_quaternion_skinning(weights, transforms, vertices)
     jitted = jax.jit(dual_quaternion_skinning)(weights, transforms, vertices)
-    np.testing.assert_allclose(jitted, plain, atol=1e-6)
+    assert_close(jitted, plain)  # XLA fuses differently per CPU: rounding only
     grad = jax.jit(jax.grad(lambda t: jnp.sum(dual_quaternion_skinning(weights, t, vertices) ** 2)))
     g = grad(jnp.asarray(transforms))
     assert g.shape == transforms.shape and bool(jnp.all(jnp.isfinite(g)))

@@ -6,6 +6,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from numerics import assert_close, assert_near, is_close
 from scipy.spatial.transform import Rotation
 
 from actionkit.body_model import shape_blend, smpl_forward
@@ -74,7 +75,7 @@ def test_deterministic_by_key(style):
     c = S.generate_clip(jax.random.key(4), "punch", style)
     for k in ("pose", "transl", "camera", "keypoints2d", "visibility"):
         np.testing.assert_array_equal(getattr(a, k), getattr(b, k))
-    assert not np.allclose(a.pose, c.pose) and not np.allclose(a.camera, c.camera)
+    assert not is_close(a.pose, c.pose) and not is_close(a.camera, c.camera)
     s1, s2 = S.sample_subject(jax.random.key(0), "S1"), S.sample_subject(jax.random.key(0), "S1")
     assert s1 == s2 and s1 != S.sample_subject(jax.random.key(2), "S1")
 
@@ -90,14 +91,15 @@ def test_dataset_stable_when_actions_are_added():
     for c in small:
         np.testing.assert_array_equal(c.pose, by_name[c.name].pose)
     assert len({c.name for c in big}) == 8
-    assert not np.allclose(small[0].pose, small[1].pose)  # trials differ
+    assert not is_close(small[0].pose, small[1].pose)  # trials differ
 
 
 def test_generator_joints_match_smpl_forward(body, clips):
     c = clips["kick"]
     rest, _ = S._rest_body(body, jnp.asarray(c.betas))
     fk = np.asarray(S._posed_joints(jnp.asarray(c.pose), rest)) + c.transl[:, None]
-    np.testing.assert_allclose(fk, _joints(body, c), atol=1e-4)
+    # the same float32 kinematics as smpl_forward's joints (_joints casts to float64)
+    assert_close(fk, _joints(body, c), dtype=np.float32)
 
 
 def test_forward_leg_swing_moves_ankle_forward(body):
@@ -135,7 +137,7 @@ def _foot_gap(body, clip):
     joints = _joints(body, clip)
     v = np.asarray(shape_blend(body.v_template, body.shapedirs, jnp.asarray(clip.betas)))
     floor = v[:, 1].min()
-    assert abs(floor - clip.meta["floor_height"]) < 1e-5
+    assert_close(floor, clip.meta["floor_height"], scale=np.abs(v).max(), dtype=np.float32)
     rest = np.asarray(smpl_forward(body, np.zeros(72, np.float32), jnp.asarray(clip.betas)).joints)
     rest_gap = rest[FEET, 1].min() - floor
     return joints[:, FEET, 1].min(1) - floor - rest_gap
@@ -159,7 +161,7 @@ def test_hinge_joints_within_limits(clips):
             flex = np.rad2deg(sign * w[:, axis])
             assert flex.min() > -1.0 and flex.max() < 150.0, (c.action, name)
             # a hinge: all of the rotation is about its one axis
-            np.testing.assert_allclose(np.linalg.norm(w, axis=-1), np.abs(w[:, axis]), atol=1e-5)
+            assert_close(np.linalg.norm(w, axis=-1), np.abs(w[:, axis]))
     assert np.rad2deg(clips["squat"].pose[:, 3 * J["left_knee"]]).max() > 80  # deep squat
 
 
@@ -168,9 +170,13 @@ def test_keypoints_are_the_camera_projection(body, clips):
         proj = S.project(c.camera, _joints(body, c))
         err = np.abs(c.keypoints2d - proj)
         vis = c.visibility
-        assert err[vis].max() < 6 * S.KEYPOINT_NOISE
+        assert_near(c.keypoints2d[vis], proj[vis], atol=6 * S.KEYPOINT_NOISE,
+                    why="Gaussian keypoint noise: within 6 sigma")  # fmt: skip
         assert 0.5 * S.KEYPOINT_NOISE < err[vis].std() * np.sqrt(2) < 2 * S.KEYPOINT_NOISE
-        assert err[~vis].max() < 1e-4  # hidden points keep the clean projection
+        # hidden points keep the clean projection: float32 rounding of s (X + t), at
+        # the camera scale s times the size of the world coordinates X
+        size = np.abs(c.camera[:, 0]).max() * np.abs(_joints(body, c)).max()
+        assert_close(c.keypoints2d[~vis], proj[~vis], scale=size, dtype=np.float32)
         assert 0.8 < vis.mean() < 1.0
         assert np.abs(c.keypoints2d).max() < 1.2  # the camera keeps the body in frame
         assert np.ptp(c.camera[:, 0]) > 1e-3 and np.ptp(c.camera[:, 1]) > 1e-3

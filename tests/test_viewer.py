@@ -6,6 +6,7 @@ same callbacks a slider drag in JupyterLab does.
 
 import numpy as np
 import pytest
+from numerics import assert_close, assert_near
 
 pytest.importorskip("ipywidgets")
 
@@ -89,12 +90,12 @@ def test_import_is_light():
 
 def test_update_changes_vertices_and_image(body):
     view = viewer.BodyView(body, window_size=SIZE)
-    np.testing.assert_allclose(view.vertices, np.asarray(body.v_template), atol=1e-5)
+    assert_close(view.vertices, np.asarray(body.v_template))  # the rest pose, jitted
     before = view.image.copy()
     assert before.shape == (SIZE[1], SIZE[0], 3) and before.dtype == np.uint8
     view.update(betas=[2.0, -1.5])
     want = np.asarray(smpl_forward(body, np.zeros(72), np.array([2.0, -1.5])).vertices)
-    np.testing.assert_allclose(view.vertices, want, atol=1e-5)
+    assert_close(view.vertices, want)  # jitted against plain: rounding only
     assert np.abs(view.vertices - np.asarray(body.v_template)).max() > 0.01
     assert (view.image != before).any()
     with pytest.raises(ValueError, match="betas"):
@@ -111,7 +112,12 @@ def test_camera_scale_is_fixed_while_turning(body):
 
     h0 = height(view.image)
     view.set_camera(azimuth=45.0)
-    assert abs(height(view.image) - h0) <= 2
+    assert_near(
+        height(view.image),
+        h0,
+        atol=2,
+        why="the fixed camera scale: turned 45 degrees, the height changes by <= 2 px",
+    )
     view.set_camera(zoom=2.0)
     assert height(view.image) > 1.5 * h0
 
@@ -129,7 +135,7 @@ def test_sliders_drive_the_view(body):
     png_before, v_before, img_before = view.widget.value, view.vertices.copy(), view.image.copy()
 
     betas[0].value = 2.5
-    assert view.betas[0] == pytest.approx(2.5)
+    assert_close(view.betas[0], 2.5)
     assert np.abs(view.vertices - v_before).max() > 0.01
     assert (view.image != img_before).any()
     assert view.widget.value != png_before  # the new PNG reached the widget
@@ -137,9 +143,9 @@ def test_sliders_drive_the_view(body):
     elbow = viewer.DEFAULT_JOINTS.index("left_elbow")
     j = 18  # left_elbow in SMPL's order
     joints[elbow].value = 60.0
-    assert view.pose[3 * j + viewer.JOINT_AXES["left_elbow"]] == pytest.approx(np.radians(60.0))
+    assert_close(view.pose[3 * j + viewer.JOINT_AXES["left_elbow"]], np.radians(60.0))
     want = np.asarray(smpl_forward(body, view.pose, view.betas).vertices)
-    np.testing.assert_allclose(view.vertices, want, atol=1e-5)
+    assert_close(view.vertices, want)
 
 
 def test_drag_turns_the_camera(body):
@@ -147,7 +153,7 @@ def test_drag_turns_the_camera(body):
     img = view.image.copy()
     view._on_mouse({"type": "mousedown", "clientX": 10, "clientY": 10})
     view._on_mouse({"type": "mousemove", "clientX": 70, "clientY": 10, "buttons": 1})
-    assert view.azimuth == pytest.approx(360 - 60 * viewer.DRAG_DEG_PER_PX)
+    assert_close(view.azimuth, 360 - 60 * viewer.DRAG_DEG_PER_PX, scale=360.0)
     assert (view.image != img).any()
     dragged = view.image.copy()  # drawn without supersampling while dragging
     view._on_mouse({"type": "mouseup"})
@@ -156,7 +162,7 @@ def test_drag_turns_the_camera(body):
     still = viewer.BodyView(body, window_size=SIZE, view=view.view)
     np.testing.assert_array_equal(released, still.image)
     view._on_mouse({"type": "mousemove", "clientX": 200, "clientY": 10, "buttons": 0})
-    assert view.azimuth == pytest.approx(360 - 60 * viewer.DRAG_DEG_PER_PX)  # not dragging
+    assert_close(view.azimuth, 360 - 60 * viewer.DRAG_DEG_PER_PX, scale=360.0)  # not dragging
 
 
 def test_static_display_is_deterministic_png(body):
@@ -181,7 +187,7 @@ def test_motion_player_seek_scrub_and_pick(body):
     player.seek(5)
     c = clips[0]
     want = smpl_forward(body, c.pose[5], c.betas, c.transl[5]).vertices
-    np.testing.assert_allclose(player.vertices, np.asarray(want), atol=1e-4)
+    assert_close(player.vertices, np.asarray(want))  # chunked and jitted against plain
 
     widget = player.widget
     assert widget is player.widget  # built once
@@ -197,7 +203,7 @@ def test_motion_player_seek_scrub_and_pick(body):
     assert player.clip is clips[1] and player.frame == 0 and player._slider.max == 69
     player.seek(65)
     want = smpl_forward(body, clips[1].pose[65], clips[1].betas, clips[1].transl[65]).vertices
-    np.testing.assert_allclose(player.vertices, np.asarray(want), atol=1e-4)
+    assert_close(player.vertices, np.asarray(want))
 
     player._action.value = "walk"  # the filter leaves only clip "a"
     assert player._picker.options == (("a", 0),) and player.clip is clips[0]
@@ -212,10 +218,8 @@ def test_player_static_filmstrip_and_side_by_side(body):
     pair = viewer.SideBySidePlayer(body, a, b, window_size=SIZE)
     assert pair.image.shape == (SIZE[1], 2 * SIZE[0], 3)
     pair.seek(4)
-    np.testing.assert_allclose(
-        pair.vertices[1],
-        np.asarray(smpl_forward(body, b.pose[4], b.betas, b.transl[4]).vertices),
-        atol=1e-4,
+    assert_close(
+        pair.vertices[1], np.asarray(smpl_forward(body, b.pose[4], b.betas, b.transl[4]).vertices)
     )
     viewer.set_viewer_mode("interactive")
     before = pair.image.copy()
