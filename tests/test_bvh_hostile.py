@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 from isolation import run_isolated
 from numerics import assert_near
+from test_bvh import GOOD  # a root with three channels and an End Site; lines refer to it
 
 from actionkit.motion import bvh
 from actionkit.motion.bvh import (
@@ -31,24 +32,6 @@ from actionkit.motion.bvh import (
 )
 
 EPS = float(np.finfo(np.float64).eps)
-
-# a root with three channels and an End Site; line numbers below refer to this layout
-GOOD = """HIERARCHY
-ROOT r
-{
- OFFSET 0 0 0
- CHANNELS 3 Xposition Yposition Zrotation
- End Site
- {
-  OFFSET 0 1 0
- }
-}
-MOTION
-Frames: 2
-Frame Time: 0.1
-0 0 0
-1 1 10
-"""
 
 
 def chain_text(depth: int, frames: int = 1) -> str:
