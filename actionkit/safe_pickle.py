@@ -341,7 +341,7 @@ class _BoundedFile:
     def _check(self, n: int) -> None:
         left = self._left()
         if n > left:
-            raise _Malformed(f"the pickle declares {n} bytes where only {left} remain")
+            raise _Malformed(f"the pickle declares {n} bytes where only {left} remain in the file")
 
     def read(self, n: int = -1) -> bytes:
         if n is not None and n >= 0:
@@ -510,6 +510,8 @@ def restricted_load(path, unpickler_cls: type[RestrictedUnpickler], allowed: dic
             raise refused(f"{path}: {err}") from None
         except refused as err:
             raise refused(f"{path}: {err}" if str(path) not in str(err) else str(err)) from None
+        except _Malformed as err:  # a declared length beyond the file
+            raise malformed(f"{path}: expected {what}: {err}") from None
         except _NOT_A_PICKLE as err:  # truncated, or not a pickle at all
             if isinstance(err, malformed) and str(path) in str(err):
                 raise
