@@ -217,3 +217,11 @@ def test_estimate_of_a_cached_figure_is_its_drawing_time(tmp_path, capsys):
         assert_close(warm, entry["draw_time_s"], dtype=np.float64)
         assert_close(cold, entry["draw_time_s"] + entry["cache"][0]["compute_s"], dtype=np.float64)
         assert runner._estimate(entry, Cache(tmp_path / "empty"), force=False) == cold
+
+
+def test_estimate_corrects_for_a_slower_machine():
+    specs = [type("Spec", (), {"id": i})() for i in ("a", "b", "c")]
+    bar = runner._Progress(specs, {"a": 1.0, "b": 10.0, "c": None}, enabled=False)
+    assert bar._left(["a", "b", "c"]) == "~00:16 left, 1 never timed: a guess"  # 1 + 10 + median
+    bar.done(2.0)  # "a" took twice its estimate here
+    assert bar._left(["b", "c"]) == "~00:31 left, 1 never timed: a guess"  # (10 + 5.5) x 2

@@ -266,8 +266,10 @@ class _Progress:
     """tqdm bar over the figures: the current id and the time left.
 
     Figures timed before count at their estimate (:func:`_estimate`); figures
-    never timed count at the median of the others (or tqdm's own rate once
-    some are drawn), and the bar says how many are guessed.
+    never timed count at the median of the others (or the mean time so far),
+    and the bar says how many are guessed. Once figures are drawn, the estimate
+    is scaled by how their times compare with their estimates, so timings from
+    a faster or slower machine correct themselves as the run goes.
     """
 
     def __init__(self, specs: list[FigureSpec], estimates: dict[str, float | None], enabled: bool):
@@ -291,6 +293,14 @@ class _Progress:
         self.bar.set_postfix_str(self._left(self.ids[i:]), refresh=False)
         self.bar.refresh()
 
+    def _pace(self) -> float:
+        """How much slower than estimated this run goes (this machine vs the one that
+        timed the manifest), from the figures drawn so far that had an estimate."""
+        done = [(t, self.estimates[i]) for i, t in zip(self.ids, self.times)
+                if self.estimates[i]]  # fmt: skip
+        estimated = sum(e for _, e in done)
+        return sum(t for t, _ in done) / estimated if estimated > 0 else 1.0
+
     def _left(self, ids: list[str]) -> str:
         from tqdm import tqdm
 
@@ -302,6 +312,7 @@ class _Progress:
             return "time left unknown: no figure was timed before"
         unknown = sum(self.estimates[i] is None for i in ids)
         seconds = sum(guess if self.estimates[i] is None else self.estimates[i] for i in ids)
+        seconds *= self._pace()
         note = f", {unknown} never timed: a guess" if unknown else ""
         return f"~{tqdm.format_interval(seconds)} left{note}"
 
