@@ -8,13 +8,14 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
+from ..paths import DATA_DIR
 from ..skeleton import SMPL_JOINT_NAMES
 from .registry import FigureContext, register
 
 SYNTHETIC_TITLE = "Synthetic actions: one clip per class, five frames each"
 CMU_TITLE = "CMU motion capture retargeted onto the kit's body: one clip per action"
 ERROR_TITLE = "Retargeting error per joint over the 35 CMU clips"
-CMU_DATA = Path(__file__).resolve().parent.parent / "data" / "cmu"
+CMU_DATA = DATA_DIR / "cmu"
 
 
 def clip_vertices(model, clip, *, stride: int = 1) -> np.ndarray:

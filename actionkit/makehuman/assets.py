@@ -29,7 +29,9 @@ from pathlib import Path
 
 import numpy as np
 
-ASSET_DIR = Path(__file__).resolve().parent.parent / "data" / "makehuman"
+from ..paths import DATA_DIR
+
+ASSET_DIR = DATA_DIR / "makehuman"
 TARGET_DIR = ASSET_DIR / "targets"
 DECIMETRE = 0.1  # metres per mesh unit
 

@@ -28,12 +28,13 @@ from pathlib import Path
 import jax
 import numpy as np
 
+from ..paths import DATA_DIR
 from ..skeleton import NUM_JOINTS, SMPL_JOINT_NAMES, SMPL_PARENTS
 from . import assets, macro
 from .assets import mesh_to_blender
 from .rig import blender_to_mesh_metres, euler_xyz, pose_bones, skin_vertices
 
-BODY_DIR = Path(__file__).resolve().parent.parent / "data" / "body"
+BODY_DIR = DATA_DIR / "body"
 BODY_FILE = BODY_DIR / "actionkit_body.npz"
 REPORT_FILE = BODY_DIR / "actionkit_body_report.json"
 

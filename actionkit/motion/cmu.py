@@ -27,13 +27,14 @@ from pathlib import Path
 import numpy as np
 
 from .._io import atomic_open
+from ..paths import DATA_DIR as PACKAGE_DATA
+from ..paths import REPO_ROOT
 from ..skeleton import NUM_JOINTS, SMPL_JOINT_NAMES
 from .bvh import bvh_positions, read_bvh
 from .clip import MotionClip, save_clips
 from .retarget import RetargetConfig, joint_model, posed_joints, retarget
 
-REPO_ROOT = Path(__file__).resolve().parents[2]
-DATA_DIR = Path(__file__).resolve().parent.parent / "data" / "cmu"
+DATA_DIR = PACKAGE_DATA / "cmu"
 CLIPS_FILE = DATA_DIR / "cmu_clips.npz"
 MANIFEST_FILE = DATA_DIR / "MANIFEST.json"
 SCALE = 0.056444  # CMU length unit -> metres
@@ -102,7 +103,7 @@ def cmu_dir(path=None) -> Path:
 CMU_DIR = cmu_dir()
 # one clip ships with the kit (same licence), so notebook 02 can read a real BVH
 # file on a machine that has only the repository
-SAMPLE_BVH = Path(__file__).resolve().parent.parent / "data" / "cmu" / "bvh" / "walk_02_01.bvh"
+SAMPLE_BVH = DATA_DIR / "bvh" / "walk_02_01.bvh"
 
 
 def read_manifest(root=None) -> list[dict]:
