@@ -91,7 +91,7 @@ def _build_body_args(p: argparse.ArgumentParser) -> None:
 
 
 def _build_body_run(args: argparse.Namespace) -> int:
-    from .makehuman import build
+    from .body.makehuman import build
 
     if args.check and args.out:
         print(

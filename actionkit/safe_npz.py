@@ -17,7 +17,7 @@ keys asked for, checks
 
 Members that are not asked for are never decompressed. Errors are the
 reader's ``error`` class (a ``ValueError``), naming the file, the key and the
-limit. Used by the model loader (:mod:`actionkit.smpl_io`), the clip files
+limit. Used by the model loader (:mod:`actionkit.body.smpl_io`), the clip files
 (:mod:`actionkit.motion.clip`) and the result cache (:mod:`actionkit.cache`).
 """
 

@@ -22,7 +22,7 @@ Python one, because only that one lets every opcode be checked) in which
 
 Errors: refusals raise the reader's :class:`pickle.UnpicklingError` subclass;
 a file that is not a well-formed pickle raises its ``ValueError`` subclass.
-Both messages name the file. Used by :mod:`actionkit.smpl_io` and
+Both messages name the file. Used by :mod:`actionkit.body.smpl_io` and
 :mod:`actionkit.motion.humanact12`.
 """
 

@@ -19,8 +19,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from actionkit.body_model import smpl_forward
-from actionkit.toy_model import random_model
+from actionkit.body.smpl import smpl_forward
+from actionkit.body.toy_model import random_model
 
 
 def flop_per_body(num_vertices: int, num_betas: int) -> float:

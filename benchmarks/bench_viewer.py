@@ -16,8 +16,8 @@ import time
 
 import numpy as np
 
-from actionkit import render, viewer
-from actionkit.makehuman.build import load_body
+from actionkit.body.makehuman.build import load_body
+from actionkit.viz import render, viewer
 
 
 def percentiles(times) -> tuple[float, float]:

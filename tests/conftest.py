@@ -16,6 +16,6 @@ settings.load_profile("kit")
 @pytest.fixture(scope="session")
 def toy_model():
     """A small random-but-valid SMPL-format model (300 vertices, 10 betas)."""
-    from actionkit.toy_model import random_model
+    from actionkit.body.toy_model import random_model
 
     return random_model(jax.random.key(0), num_vertices=300, num_betas=10)

@@ -10,10 +10,10 @@ import pytest
 from numerics import assert_close, assert_near
 from reference import numpy_smpl
 
-from actionkit.body_model import smpl_forward
-from actionkit.makehuman import build
-from actionkit.skeleton import SMPL_JOINT_NAMES, SMPL_PARENTS
-from actionkit.smpl_io import load_model
+from actionkit.body.makehuman import build
+from actionkit.body.skeleton import SMPL_JOINT_NAMES, SMPL_PARENTS
+from actionkit.body.smpl import smpl_forward
+from actionkit.body.smpl_io import load_model
 
 J = {name: i for i, name in enumerate(SMPL_JOINT_NAMES)}
 
@@ -146,7 +146,7 @@ def test_default_build_reproduces_the_packaged_file():
 
 
 def test_bone_mapping_covers_every_bone():
-    from actionkit.makehuman import assets
+    from actionkit.body.makehuman import assets
 
     rig = assets.load_rig()
     merge = build.bone_to_joint_matrix(list(rig))

@@ -10,10 +10,10 @@ from numerics import assert_close
 from reference import numpy_smpl
 from scipy.spatial.transform import Rotation
 
-from actionkit.body_model import ModelFormatError, SMPLModel, smpl_forward
-from actionkit.kinematics import forward_kinematics
-from actionkit.skeleton import SMPL_PARENTS
-from actionkit.toy_model import random_model
+from actionkit.body.kinematics import forward_kinematics
+from actionkit.body.skeleton import SMPL_PARENTS
+from actionkit.body.smpl import ModelFormatError, SMPLModel, smpl_forward
+from actionkit.body.toy_model import random_model
 
 
 def random_inputs(key, lead=(), num_betas=10, scale=0.6):

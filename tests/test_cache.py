@@ -71,8 +71,8 @@ def test_key_follows_the_code_version(tmp_path, monkeypatch):
     cache.get_or_compute("model", {}, compute, code=[module])
     assert compute.calls == 3
     # module names work as well as module objects
-    cache.get_or_compute("model", {}, compute, code=["actionkit.skeleton"])
-    cache.get_or_compute("model", {}, compute, code=["actionkit.skeleton"])
+    cache.get_or_compute("model", {}, compute, code=["actionkit.body.skeleton"])
+    cache.get_or_compute("model", {}, compute, code=["actionkit.body.skeleton"])
     assert compute.calls == 4
 
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from numerics import assert_close
 
-from actionkit.body_model import smpl_forward
+from actionkit.body.smpl import smpl_forward
 from actionkit.motion.clip import MotionClip
 from actionkit.motion.dataset import MotionDataset, WindowConfig, split_window
 from actionkit.motion.humanact12 import (

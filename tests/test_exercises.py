@@ -3,8 +3,8 @@
 import jax.numpy as jnp
 import numpy as np
 
-from actionkit import exercises
-from actionkit.body_model import pose_features
+from actionkit.body import exercises
+from actionkit.body.smpl import pose_features
 
 
 def test_pose_feature_check():

@@ -5,7 +5,7 @@ import pytest
 import trimesh
 from numerics import assert_close
 
-from actionkit import export
+from actionkit.viz import export
 
 
 @pytest.fixture(scope="module")

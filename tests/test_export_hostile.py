@@ -19,8 +19,8 @@ from hypothesis import strategies as st
 from isolation import run_isolated
 from numerics import assert_near
 
-from actionkit import export
-from actionkit.export import MeshFormatError
+from actionkit.viz import export
+from actionkit.viz.export import MeshFormatError
 
 # ---------------------------------------------------------------------------------------------
 # building files
@@ -112,7 +112,7 @@ def refused(path: str, *fragments: str) -> str:
 def refused_isolated(path: str, *fragments: str, timeout: float = 60.0) -> None:
     """Load in a fresh interpreter (crash, hang, runaway allocation fail this test only)."""
     outcome = run_isolated(
-        f"from actionkit.export import load_mesh\nload_mesh({path!r})", timeout=timeout
+        f"from actionkit.viz.export import load_mesh\nload_mesh({path!r})", timeout=timeout
     )
     outcome.assert_refused("MeshFormatError", path, *fragments)
 
@@ -486,7 +486,7 @@ def test_glb_instancing_beyond_the_vertex_limit(tmp_path, tetra_glb):
     path = put(tmp_path, "many.glb", glb(many, binary))
     outcome = run_isolated(
         f"""
-        from actionkit import export
+        from actionkit.viz import export
         export.MAX_VERTICES = 19  # 5 nodes x 4 vertices
         export.load_mesh({path!r})
     """,
@@ -521,7 +521,7 @@ def test_file_beyond_the_size_limit_is_not_read(tmp_path):
     outcome = run_isolated(
         f"""
         import os
-        from actionkit import export
+        from actionkit.viz import export
         with open({path!r}, "wb") as fh:  # sparse: no disk space, and never read
             fh.truncate(export.MAX_FILE_BYTES + 1)
         export.load_mesh({path!r})
@@ -551,7 +551,7 @@ def test_mutated_files_load_or_are_refused(tmp_path, sphere):
     outcome = run_isolated(
         f"""
         import os, numpy as np
-        from actionkit import export
+        from actionkit.viz import export
         rng = np.random.default_rng(0)
         counts = {{"loaded": 0, "refused": 0}}
         for path in {paths!r}:

@@ -9,23 +9,23 @@ import numpy as np
 import pytest
 from numerics import assert_close, assert_near, is_close, rounding_tolerance
 
-from actionkit.body_model import (
-    linear_blend_skinning,
-    regress_joints,
-    skinning_transforms,
-    smpl_forward,
-)
-from actionkit.fitting import (
+from actionkit.body.fitting import (
     _local_features,
     fit_joint_regressor,
     fit_pose_blend_shapes,
     sample_poses,
 )
-from actionkit.kinematics import forward_kinematics
-from actionkit.rotations import axis_angle_to_matrix
-from actionkit.skeleton import SMPL_JOINT_NAMES, SMPL_PARENTS
-from actionkit.skinning import dual_quaternion_skinning
-from actionkit.toy_model import random_model
+from actionkit.body.kinematics import forward_kinematics
+from actionkit.body.rotations import axis_angle_to_matrix
+from actionkit.body.skeleton import SMPL_JOINT_NAMES, SMPL_PARENTS
+from actionkit.body.skinning import dual_quaternion_skinning
+from actionkit.body.smpl import (
+    linear_blend_skinning,
+    regress_joints,
+    skinning_transforms,
+    smpl_forward,
+)
+from actionkit.body.toy_model import random_model
 
 
 @pytest.fixture(scope="module")

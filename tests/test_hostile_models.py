@@ -22,10 +22,10 @@ import pytest
 import scipy.sparse
 from isolation import run_isolated
 
-from actionkit.body_model import ModelFormatError
+from actionkit.body.smpl import ModelFormatError
+from actionkit.body.smpl_io import load_model, read_model_arrays, save_model
+from actionkit.body.toy_model import random_model
 from actionkit.motion.humanact12 import load_humanact12
-from actionkit.smpl_io import load_model, read_model_arrays, save_model
-from actionkit.toy_model import random_model
 
 V, S = 60, 4
 
@@ -72,8 +72,8 @@ def _pkl(path, obj, protocol=2):
 
 def _isolated_load(path, loader="load_model", timeout=60.0, memory_gib=3.0):
     call = {
-        "load_model": f"from actionkit.smpl_io import load_model; load_model({str(path)!r})",
-        "read": "from actionkit.smpl_io import read_model_arrays; "
+        "load_model": f"from actionkit.body.smpl_io import load_model; load_model({str(path)!r})",
+        "read": "from actionkit.body.smpl_io import read_model_arrays; "
         f"read_model_arrays({str(path)!r})",
         "humanact12": "from actionkit.motion.humanact12 import load_humanact12; "
         f"c = load_humanact12({str(path)!r}, transl='zeros'); [x.pose.astype(float) for x in c]",
@@ -340,7 +340,7 @@ def test_npz_deflate_bomb_that_is_not_needed_is_never_inflated(tmp_path, arrays)
     # 1.5 GiB of address space: inflating the 2 GB member would fail
     out = run_isolated(f"""
         import time
-        from actionkit.smpl_io import load_model
+        from actionkit.body.smpl_io import load_model
         t = time.perf_counter(); m = load_model({str(path)!r})
         assert m.num_vertices == {V}, m.num_vertices
         assert time.perf_counter() - t < 10, "took too long: the member was inflated"

@@ -12,9 +12,9 @@ from hypothesis import given
 from hypothesis import strategies as st
 from numerics import assert_close, assert_near
 
-from actionkit.makehuman import assets as A
-from actionkit.makehuman import macro as M
-from actionkit.skeleton import validate_parents
+from actionkit.body.makehuman import assets as A
+from actionkit.body.makehuman import macro as M
+from actionkit.body.skeleton import validate_parents
 
 N_VERTICES = 19158
 N_BODY = 13380

@@ -30,7 +30,7 @@ def test_retarget_error_figure_matches_manifest(tmp_path):
 
 
 def test_filmstrips_have_one_row_per_clip(tmp_path):
-    from actionkit.makehuman.build import load_body
+    from actionkit.body.makehuman.build import load_body
     from actionkit.motion import synthetic
 
     body = load_body()

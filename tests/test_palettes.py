@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 from numerics import assert_near
 
-from actionkit import palettes
-from actionkit.skeleton import SMPL_JOINT_NAMES
+from actionkit.body.skeleton import SMPL_JOINT_NAMES
+from actionkit.viz import palettes
 
 # the kit's own Oklab and sRGB gamut mapping, measured with colour-science's Oklab
 LIGHTNESS = "Oklch lightness target, met to 2e-3"

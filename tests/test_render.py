@@ -11,7 +11,7 @@ import trimesh
 from numerics import assert_near
 from PIL import Image
 
-from actionkit import render
+from actionkit.viz import render
 
 pyvista_ok, pyvista_reason = render.render_backend_available()
 needs_pyvista = pytest.mark.skipif(not pyvista_ok, reason=pyvista_reason)
@@ -297,7 +297,7 @@ def test_bad_inputs(body):
 # a fresh interpreter without VTK_DEFAULT_OPENGL_WINDOW, as a notebook kernel starts
 _SCRIPT = """
 import sys, numpy as np, trimesh
-import actionkit, actionkit.render as r
+import actionkit, actionkit.viz.render as r
 assert "pyvista" not in sys.modules and "vtk" not in sys.modules, "imported eagerly"
 m = trimesh.creation.icosphere(2)
 img = r.render_mesh(m.vertices, m.faces, window_size=(64, 64))

@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 from numerics import assert_close, assert_near
 
-from actionkit.body_model import smpl_forward
-from actionkit.makehuman.build import load_body
+from actionkit.body.makehuman.build import load_body
+from actionkit.body.skeleton import NUM_JOINTS, SMPL_JOINT_NAMES
+from actionkit.body.smpl import smpl_forward
 from actionkit.motion import cmu
 from actionkit.motion.retarget import RetargetConfig, retarget, unwrap_axis_angle
-from actionkit.skeleton import NUM_JOINTS, SMPL_JOINT_NAMES
 
 HAVE_CMU = (cmu.CMU_DIR / "MANIFEST.csv").exists()
 needs_cmu = pytest.mark.skipif(not HAVE_CMU, reason=f"no CMU folder at {cmu.CMU_DIR}")

@@ -10,7 +10,7 @@ from hypothesis.extra.numpy import arrays
 from numerics import assert_close, assert_near, is_close
 from scipy.spatial.transform import Rotation
 
-from actionkit import rotations as rot
+from actionkit.body import rotations as rot
 
 finite = st.floats(-4.0, 4.0, allow_nan=False, width=32)
 rotvecs = arrays(np.float32, (5, 3), elements=finite)

@@ -8,14 +8,14 @@ import pytest
 from numerics import assert_close, assert_near
 from scipy.spatial.transform import Rotation
 
-from actionkit.body_model import linear_blend_skinning
-from actionkit.skinning import (
+from actionkit.body.skinning import (
     apply_dual_quaternion,
     blend_dual_quaternions,
     dual_quaternion_skinning,
     dual_quaternion_to_rigid,
     rigid_to_dual_quaternion,
 )
+from actionkit.body.smpl import linear_blend_skinning
 
 
 def rigid(rotation, centre):

@@ -1,4 +1,4 @@
-"""Tests for actionkit.smpl_io: round trips, chumpy pickles without chumpy, refusals, errors."""
+"""actionkit.body.smpl_io: round trips, chumpy pickles without chumpy, refusals, errors."""
 
 from __future__ import annotations
 
@@ -17,10 +17,10 @@ import numpy as np
 import pytest
 import scipy.sparse
 
-from actionkit import smpl_io
-from actionkit.body_model import ModelFormatError
-from actionkit.smpl_io import SMPLUnpicklingError, load_model, read_model_arrays, save_model
-from actionkit.toy_model import random_model
+from actionkit.body import smpl_io
+from actionkit.body.smpl import ModelFormatError
+from actionkit.body.smpl_io import SMPLUnpicklingError, load_model, read_model_arrays, save_model
+from actionkit.body.toy_model import random_model
 
 V, S = 300, 10
 FIELDS = ("v_template", "shapedirs", "posedirs", "J_regressor", "weights", "faces")

@@ -9,10 +9,10 @@ import pytest
 from numerics import assert_close, assert_near, is_close
 from scipy.spatial.transform import Rotation
 
-from actionkit.body_model import shape_blend, smpl_forward
+from actionkit.body.skeleton import SMPL_JOINT_NAMES
+from actionkit.body.smpl import shape_blend, smpl_forward
 from actionkit.motion import synthetic as S
 from actionkit.motion.clip import MotionClip
-from actionkit.skeleton import SMPL_JOINT_NAMES
 
 J = {n: i for i, n in enumerate(SMPL_JOINT_NAMES)}
 FEET = [J[n] for n in ("left_ankle", "right_ankle", "left_foot", "right_foot")]

@@ -10,16 +10,16 @@ from numerics import assert_close, assert_near
 
 pytest.importorskip("ipywidgets")
 
-from actionkit import render, viewer  # noqa: E402
-from actionkit.body_model import smpl_forward  # noqa: E402
+from actionkit.body.smpl import smpl_forward  # noqa: E402
 from actionkit.motion.clip import MotionClip  # noqa: E402
+from actionkit.viz import render, viewer  # noqa: E402
 
 SIZE = (120, 160)  # small images: the tests check wiring, not looks
 
 
 @pytest.fixture(scope="module")
 def body():
-    from actionkit.makehuman.build import load_body
+    from actionkit.body.makehuman.build import load_body
 
     return load_body()
 
@@ -78,7 +78,7 @@ def test_import_is_light():
     import sys
 
     code = (
-        "import sys, actionkit.viewer; "
+        "import sys, actionkit.viz.viewer; "
         "print([m for m in ('pyvista', 'vtk', 'ipywidgets', 'ipyevents') if m in sys.modules])"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)

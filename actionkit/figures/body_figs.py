@@ -1,9 +1,9 @@
 """Figures about the kit's body model: template, skinning weights, shape space,
 pose blend shapes and a gallery of random bodies.
 
-Every panel is an off-screen render (:func:`actionkit.render.render_mesh`)
+Every panel is an off-screen render (:func:`actionkit.viz.render.render_mesh`)
 shown with ``imshow``. The body is the packaged MakeHuman-derived SMPL-format
-model (:func:`actionkit.makehuman.build.load_body`): metres, Y up, facing +Z,
+model (:func:`actionkit.body.makehuman.build.load_body`): metres, Y up, facing +Z,
 T-pose. In a front view the body's *left* side is on the image's right.
 """
 
@@ -16,8 +16,8 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from .. import palettes
-from ..skeleton import SMPL_JOINT_NAMES, SMPL_PARENTS
+from ..body.skeleton import SMPL_JOINT_NAMES, SMPL_PARENTS
+from ..viz import palettes
 from .registry import FigureContext, register
 from .style import TITLE_COLOR
 
@@ -44,7 +44,7 @@ GALLERY_POSE_SCALE = 0.35
 @functools.lru_cache(maxsize=1)
 def _body():
     """The packaged body, loaded once per process (~0.1 s, and every figure needs it)."""
-    from ..makehuman.build import load_body
+    from ..body.makehuman.build import load_body
 
     return load_body()
 
@@ -105,7 +105,7 @@ def _colorbar(fig: Figure, axes, kind: str, vmin: float, vmax: float, label: str
 
 def draw_template_joints(fig: Figure, window=(380, 440)) -> Figure:
     """Front and side view with the skeleton over a see-through mesh, then the opaque template."""
-    from ..render import render_mesh
+    from ..viz.render import render_mesh
 
     model = _body()
     v, faces, joints = _np(model.v_template), np.asarray(model.faces), _rest_joints(model)
@@ -143,7 +143,7 @@ def blended_joint_colors(weights) -> np.ndarray:
 
 def draw_skinning_weights(fig: Figure, joints=WEIGHT_JOINTS, window=(400, 400)) -> Figure:
     """Top row: blended joint colours, front and back; bottom row: one joint's weights each."""
-    from ..render import render_mesh
+    from ..viz.render import render_mesh
 
     model = _body()
     v, faces, w = _np(model.v_template), np.asarray(model.faces), _np(model.weights)
@@ -177,7 +177,7 @@ def body_skinning_weights(ctx: FigureContext) -> Figure:
 
 def shape_component_vertices(model, sigma: float = 3.0) -> np.ndarray:
     """``[2, S, V, 3]``: the template with beta_k = -sigma (row 0) and +sigma (row 1)."""
-    from ..body_model import shape_blend
+    from ..body.smpl import shape_blend
 
     s = model.num_betas
     betas = np.concatenate([-sigma * np.eye(s), sigma * np.eye(s)]).astype(np.float32)
@@ -187,8 +187,8 @@ def shape_component_vertices(model, sigma: float = 3.0) -> np.ndarray:
 
 def draw_shape_components(fig: Figure, sigma: float = 3.0, window=(240, 220)) -> Figure:
     """2 x S grid of front views, one shared box, columns labelled with explained variance."""
-    from ..makehuman.build import load_report
-    from ..render import render_mesh
+    from ..body.makehuman.build import load_report
+    from ..viz.render import render_mesh
 
     model = _body()
     faces = np.asarray(model.faces)
@@ -246,10 +246,10 @@ def skinning_comparison(model, pose) -> dict[str, np.ndarray]:
     """
     import jax.numpy as jnp
 
-    from ..body_model import regress_joints, skinning_transforms, smpl_forward
-    from ..kinematics import forward_kinematics
-    from ..rotations import axis_angle_to_matrix
-    from ..skinning import dual_quaternion_skinning
+    from ..body.kinematics import forward_kinematics
+    from ..body.rotations import axis_angle_to_matrix
+    from ..body.skinning import dual_quaternion_skinning
+    from ..body.smpl import regress_joints, skinning_transforms, smpl_forward
 
     pose = jnp.asarray(pose, model.dtype)
     rotations = axis_angle_to_matrix(pose.reshape(model.num_joints, 3))
@@ -267,7 +267,7 @@ def skinning_comparison(model, pose) -> dict[str, np.ndarray]:
 
 def draw_pose_blend_shapes(fig: Figure, window=(420, 400), view=(15.0, 10.0)) -> Figure:
     """Three zoomed renders of the left arm, coloured by distance to DQS in mm, one scale."""
-    from ..render import render_mesh
+    from ..viz.render import render_mesh
 
     model = _body()
     faces = np.asarray(model.faces)
@@ -314,8 +314,8 @@ def gallery_bodies(key, num: int = 8, scale: float = GALLERY_POSE_SCALE):
     """
     import jax
 
-    from ..body_model import smpl_forward
-    from ..fitting import sample_poses
+    from ..body.fitting import sample_poses
+    from ..body.smpl import smpl_forward
 
     model = _body()
     k_shape, k_pose = jax.random.split(key)
@@ -345,7 +345,7 @@ def gallery_boxes(verts, pad: float = 0.03) -> np.ndarray:
 
 def draw_gallery(fig: Figure, key, window=(300, 420), view="three_quarter") -> Figure:
     """2 x 4 renders of random bodies, one scale and one floor, so sizes compare."""
-    from ..render import render_mesh
+    from ..viz.render import render_mesh
 
     faces = np.asarray(_body().faces)
     verts, betas = gallery_bodies(key)

@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
+from ..body.skeleton import SMPL_JOINT_NAMES
 from ..paths import DATA_DIR
-from ..skeleton import SMPL_JOINT_NAMES
 from .registry import FigureContext, register
 
 SYNTHETIC_TITLE = "Synthetic actions: one clip per class, five frames each"
@@ -20,14 +20,14 @@ CMU_DATA = DATA_DIR / "cmu"
 
 def clip_vertices(model, clip, *, stride: int = 1) -> np.ndarray:
     """``[T', V, 3]`` posed vertices of a MotionClip (every ``stride``-th frame)."""
-    from ..viewer import clip_vertices as posed  # chunked: one compile for every clip length
+    from ..viz.viewer import clip_vertices as posed  # chunked: one compile for every clip length
 
     return posed(model, clip)[0][::stride]
 
 
 def draw_filmstrips(fig: Figure, model, clips, *, frames: int = 5, view="side", window=(180, 260)):
     """One row per clip: a filmstrip of ``frames`` frames, its action as the row label."""
-    from ..render import render_filmstrip
+    from ..viz.render import render_filmstrip
 
     axes = fig.subplots(len(clips), 1)
     faces = np.asarray(model.faces)
@@ -57,7 +57,7 @@ def synthetic_filmstrips(ctx: FigureContext) -> Figure:
     """Every synthetic action class for one training subject (side view)."""
     import jax
 
-    from ..makehuman.build import load_body
+    from ..body.makehuman.build import load_body
     from ..motion import synthetic
 
     model = load_body()
@@ -79,7 +79,7 @@ def load_cmu(path=CMU_DATA):
 @register("cmu_filmstrips", title=CMU_TITLE)
 def cmu_filmstrips(ctx: FigureContext) -> Figure:
     """The first clip of each CMU action, first three seconds (side view)."""
-    from ..makehuman.build import load_body
+    from ..body.makehuman.build import load_body
 
     model = load_body()
     clips, _ = load_cmu()
@@ -101,7 +101,7 @@ def joint_errors(manifest) -> tuple[np.ndarray, np.ndarray]:
 @register("retarget_error", title=ERROR_TITLE)
 def retarget_error(ctx: FigureContext) -> Figure:
     """Per-joint mean (bars, over clips) and worst-clip max (ticks) retargeting error."""
-    from .. import palettes
+    from ..viz import palettes
 
     _, manifest = load_cmu()
     mean, peak = joint_errors(manifest)

@@ -6,7 +6,7 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from .. import palettes
+from ..viz import palettes
 from .registry import FigureContext, register
 from .style import titled_axes
 
@@ -17,7 +17,7 @@ def _rodrigues_variants():
     """Three float32 Rodrigues implementations: textbook, smplx's epsilon, the kit's."""
     import jax.numpy as jnp
 
-    from ..rotations import axis_angle_to_matrix, skew
+    from ..body.rotations import axis_angle_to_matrix, skew
 
     def textbook(w):  # normalise the axis: 0/0 at w = 0
         theta = jnp.linalg.norm(w)
@@ -42,7 +42,7 @@ def rodrigues_gradient_errors(angles, direction=(0.48, -0.6, 0.64)) -> dict[str,
     import jax
     import jax.numpy as jnp
 
-    from ..rotations import axis_angle_to_matrix
+    from ..body.rotations import axis_angle_to_matrix
 
     direction = np.asarray(direction, np.float64)
     direction /= np.linalg.norm(direction)

@@ -7,8 +7,8 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.patches import Patch
 
-from .. import palettes
-from ..skeleton import SMPL_JOINT_NAMES, SMPL_PARENTS, depth, validate_parents
+from ..body.skeleton import SMPL_JOINT_NAMES, SMPL_PARENTS, depth, validate_parents
+from ..viz import palettes
 from .registry import FigureContext, register
 from .style import titled_axes
 

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from .._io import atomic_open
-from ..skeleton import NUM_JOINTS
+from ..body.skeleton import NUM_JOINTS
 
 _ARRAYS = ("pose", "betas", "transl", "camera", "keypoints2d", "visibility")
 

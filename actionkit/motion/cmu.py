@@ -27,9 +27,9 @@ from pathlib import Path
 import numpy as np
 
 from .._io import atomic_open
+from ..body.skeleton import NUM_JOINTS, SMPL_JOINT_NAMES
 from ..paths import DATA_DIR as PACKAGE_DATA
 from ..paths import REPO_ROOT
-from ..skeleton import NUM_JOINTS, SMPL_JOINT_NAMES
 from .bvh import bvh_positions, read_bvh
 from .clip import MotionClip, save_clips
 from .retarget import RetargetConfig, joint_model, posed_joints, retarget
@@ -181,7 +181,7 @@ def build_cmu_dataset(out=CLIPS_FILE, *, root=None, config: RetargetConfig = Ret
     """
     import jax
 
-    from ..makehuman.build import load_body
+    from ..body.makehuman.build import load_body
 
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -32,8 +32,8 @@ from typing import NamedTuple
 import jax
 import numpy as np
 
-from ..body_model import smpl_forward
-from ..skeleton import NUM_JOINTS
+from ..body.skeleton import NUM_JOINTS
+from ..body.smpl import smpl_forward
 from .camera import project_weak_perspective  # re-exported: one convention
 from .clip import MotionClip
 
@@ -149,8 +149,8 @@ class MotionDataset:
       actions: the label order: ``actions[k]`` has label ``k``. Default: the
         sorted unique actions of ``clips``. Pass it explicitly to keep labels
         equal across datasets (a split keeps its parent's order).
-      model: the :class:`~actionkit.body_model.SMPLModel` joints are computed
-        with; default: the kit's body (:func:`actionkit.makehuman.build.load_body`),
+      model: the :class:`~actionkit.body.smpl.SMPLModel` joints are computed
+        with; default: the kit's body (:func:`actionkit.body.makehuman.build.load_body`),
         loaded the first time joints are needed.
 
     Per-clip arrays (SMPL joints included) are computed once, on first use, and
@@ -205,7 +205,7 @@ class MotionDataset:
     @property
     def model(self):
         if self._model is None:
-            from ..makehuman.build import load_body
+            from ..body.makehuman.build import load_body
 
             self._model = load_body()
         return self._model

@@ -25,8 +25,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..body.skeleton import NUM_JOINTS
 from ..safe_pickle import RestrictedUnpickler, numpy_array_globals, restricted_load
-from ..skeleton import NUM_JOINTS
 from .clip import MotionClip
 
 HUMANACT12_ACTIONS: tuple[str, ...] = (

@@ -45,10 +45,10 @@ import numpy as np
 import optax
 from tqdm import tqdm
 
-from ..body_model import SMPLModel
-from ..kinematics import forward_kinematics
-from ..rotations import axis_angle_to_matrix, matrix_to_axis_angle
-from ..skeleton import NUM_JOINTS, SMPL_JOINT_NAMES
+from ..body.kinematics import forward_kinematics
+from ..body.rotations import axis_angle_to_matrix, matrix_to_axis_angle
+from ..body.skeleton import NUM_JOINTS, SMPL_JOINT_NAMES
+from ..body.smpl import SMPLModel
 
 # torso joints that fix the root orientation (rigid enough for Kabsch)
 _TORSO_NAMES = (
@@ -228,7 +228,7 @@ def retarget(
 
     Args:
       target_joints: ``[T, 24, 3]`` SMPL-joint targets, metres, Y up (any facing).
-      model: an SMPL-format body (e.g. ``actionkit.makehuman.build.load_body()``).
+      model: an SMPL-format body (e.g. ``actionkit.body.makehuman.build.load_body()``).
       key: ``jax.random`` key for a tiny pose jitter that breaks the exact
         symmetry of straight limbs at the T-pose start (default ``key(0)``).
       fit_shape: fit ``betas``; otherwise keep ``betas`` (default zeros).

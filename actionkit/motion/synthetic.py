@@ -47,10 +47,10 @@ import jax.numpy as jnp
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from ..body_model import SMPLModel, regress_joints, shape_blend
-from ..kinematics import forward_kinematics
-from ..rotations import axis_angle_to_matrix
-from ..skeleton import NUM_JOINTS, SMPL_JOINT_NAMES, SMPL_PARENTS
+from ..body.kinematics import forward_kinematics
+from ..body.rotations import axis_angle_to_matrix
+from ..body.skeleton import NUM_JOINTS, SMPL_JOINT_NAMES, SMPL_PARENTS
+from ..body.smpl import SMPLModel, regress_joints, shape_blend
 from .camera import project_weak_perspective
 from .clip import MotionClip
 
@@ -449,7 +449,7 @@ def split_of(subject: str) -> str:
 
 @functools.lru_cache(maxsize=1)
 def _default_model() -> SMPLModel:
-    from ..makehuman.build import load_body
+    from ..body.makehuman.build import load_body
 
     return load_body()
 
@@ -465,7 +465,7 @@ def _rest_body(model: SMPLModel, betas):
 def _posed_joints(pose, rest_joints, parents=SMPL_PARENTS):
     """``pose [T, 72]``, ``rest_joints [24, 3]`` -> joints ``[T, 24, 3]`` (no transl).
 
-    The same joints as :func:`~actionkit.body_model.smpl_forward` (SMPL regresses
+    The same joints as :func:`~actionkit.body.smpl.smpl_forward` (SMPL regresses
     joints from the shaped, unposed mesh, so pose correctives never move them),
     without skinning 7k vertices per frame: forward kinematics batched over T.
     """

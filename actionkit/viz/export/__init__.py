@@ -41,7 +41,7 @@ whatever it writes loads back. Files are written atomically
 
 This package holds the public API; the raw-file scans live in its private modules
 ``_obj``, ``_ply`` and ``_glb``, which read the limits above from here at call time (so
-changing ``actionkit.export.MAX_VERTICES`` bounds them too), and ``_common`` holds what they
+changing ``actionkit.viz.export.MAX_VERTICES`` bounds them too), and ``_common`` holds what they
 share with it (:class:`MeshFormatError`, the refusal's shape).
 """
 
@@ -53,7 +53,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .._io import atomic_open
+from ..._io import atomic_open
 from ._common import MeshFormatError, _Declared, _refuse
 from ._glb import _scan_glb
 from ._obj import _obj_header, _scan_obj

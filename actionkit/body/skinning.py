@@ -1,6 +1,6 @@
 """Dual quaternion skinning (Kavan et al. 2007), the volume-preserving twin of LBS.
 
-Linear blend skinning (:func:`actionkit.body_model.linear_blend_skinning`)
+Linear blend skinning (:func:`actionkit.body.smpl.linear_blend_skinning`)
 averages the joints' 3x4 matrices. An average of rotations is not a rotation:
 blend a 180 degree twist 50/50 with the identity and the matrix maps a point
 onto the twist axis (the "candy wrapper"). Dual quaternion skinning averages
@@ -10,14 +10,14 @@ rigid motion and the limb keeps its radius.
 A unit dual quaternion ``q = q_r + eps q_d`` encodes the rigid map
 ``x -> R x + t`` with ``q_r`` the rotation's unit quaternion and
 ``q_d = 1/2 (0, t) q_r``. Here it is stored as ``[..., 8]``: ``q_r = (w, x, y, z)``
-then ``q_d = (w, x, y, z)``, scalar first as in :mod:`actionkit.rotations`.
+then ``q_d = (w, x, y, z)``, scalar first as in :mod:`actionkit.body.rotations`.
 
 Shapes: ``V`` vertices, ``J`` joints, ``...`` leading batch dims (poses), which
 broadcast between ``transforms`` and ``vertices``. Everything is batched over
 ``...``, pure, jit-able and differentiable (the hemisphere flips are piecewise
 constant, so gradients flow through the blend).
 
-The pose blend shapes fitted to this target live in :mod:`actionkit.fitting`.
+The pose blend shapes fitted to this target live in :mod:`actionkit.body.fitting`.
 """
 
 from __future__ import annotations
@@ -46,7 +46,7 @@ def _check_rigid(transforms, name: str):
 def rigid_to_dual_quaternion(transforms):
     """Rigid ``[R | t]`` to a unit dual quaternion. ``[..., 3, 4] -> [..., 8]``.
 
-    The rotation part has ``w >= 0`` (from :func:`~actionkit.rotations.matrix_to_quaternion`);
+    The rotation part has ``w >= 0`` (from :func:`~actionkit.body.rotations.matrix_to_quaternion`);
     its sign is arbitrary as far as the rigid map goes (``q`` and ``-q`` are the
     same motion), which is why blending has to pick hemispheres.
     """
@@ -142,7 +142,7 @@ def dual_quaternion_skinning(weights, transforms, vertices):
     """Skin vertices by blending the joints' rigid transforms as dual quaternions.
 
     The drop-in alternative to
-    :func:`~actionkit.body_model.linear_blend_skinning`, same arguments: it
+    :func:`~actionkit.body.smpl.linear_blend_skinning`, same arguments: it
     equals LBS on vertices bound to one joint (and wherever the blended joints
     share a rotation) and keeps each vertex's motion rigid elsewhere, so twisted
     limbs do not collapse.
@@ -150,7 +150,7 @@ def dual_quaternion_skinning(weights, transforms, vertices):
     Args:
       weights: ``[V, J]`` skinning weights.
       transforms: ``[..., J, 3, 4]`` rigid maps of rest-pose points, the
-        ``A_j = G_j T(-J_j)`` of :func:`~actionkit.body_model.skinning_transforms`.
+        ``A_j = G_j T(-J_j)`` of :func:`~actionkit.body.smpl.skinning_transforms`.
       vertices: ``[..., V, 3]`` rest-pose vertices (leading dims broadcast
         against ``transforms``').
     Returns:

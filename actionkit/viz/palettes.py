@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .skeleton import SMPL_JOINT_NAMES, SMPL_PARENTS, chain, depth
+from ..body.skeleton import SMPL_JOINT_NAMES, SMPL_PARENTS, chain, depth
 
 _GAMUT_EPS = 1e-6
 

@@ -28,7 +28,7 @@ from pathlib import Path
 import jax
 import numpy as np
 
-from ..paths import DATA_DIR
+from ...paths import DATA_DIR
 from ..skeleton import NUM_JOINTS, SMPL_JOINT_NAMES, SMPL_PARENTS
 from . import assets, macro
 from .assets import mesh_to_blender
@@ -219,8 +219,8 @@ def build_body(config: BuildConfig = PRESETS["default"], *, progress: bool = Tru
     """Run the whole build; deterministic for a given config (``config.seed``)."""
     from tqdm import tqdm
 
-    from ..body_model import SMPLModel
     from ..fitting import fit_pose_blend_shapes
+    from ..smpl import SMPLModel
 
     timings: dict[str, float] = {}
     clock = time.perf_counter()
@@ -354,7 +354,7 @@ def _plain(obj):
 
 def write_body(result: BuildResult, path=BODY_FILE) -> Path:
     """Save the model (SMPL layout) and its build report beside it, atomically."""
-    from .._io import atomic_open
+    from ..._io import atomic_open
     from ..smpl_io import save_model
 
     path = Path(path)
@@ -380,7 +380,7 @@ def compare_with_packaged(model, path=BODY_FILE) -> dict[str, float]:
 
 
 def load_body(dtype=None):
-    """The kit's packaged body model (an :class:`~actionkit.body_model.SMPLModel`).
+    """The kit's packaged body model (an :class:`~actionkit.body.smpl.SMPLModel`).
 
     Built by ``actionkit build-body`` from the CC0 MakeHuman assets; metres,
     Y up, facing +Z, T-pose, 24 SMPL joints, 10 shape components.

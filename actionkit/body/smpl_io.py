@@ -1,7 +1,7 @@
 """Load and save SMPL-format model files: ``.npz`` and the official ``.pkl``.
 
 A model file is a dict of arrays in the SMPL layout (see
-:data:`actionkit.body_model.MODEL_KEYS`): ``v_template [V, 3]``,
+:data:`actionkit.body.smpl.MODEL_KEYS`): ``v_template [V, 3]``,
 ``shapedirs [V, 3, S]``, ``posedirs [V, 3, 207]``, ``J_regressor [24, V]``,
 ``weights [V, 24]``, ``kintree_table [2, 24]``, ``f [F, 3]``; official files
 add ``J [24, 3]`` (rest joints), ``bs_type`` and ``bs_style``.
@@ -25,21 +25,21 @@ import jax.numpy as jnp
 import numpy as np
 import scipy.sparse
 
-from ._io import atomic_open
-from .body_model import (
-    MODEL_KEYS,
-    ModelFormatError,
-    SMPLModel,
-    validate_model_arrays,
-    validate_model_layout,
-)
-from .safe_npz import NpzReader
-from .safe_pickle import (
+from .._io import atomic_open
+from ..safe_npz import NpzReader
+from ..safe_pickle import (
     RestrictedUnpickler,
     StandIn,
     container_globals,
     numpy_array_globals,
     restricted_load,
+)
+from .smpl import (
+    MODEL_KEYS,
+    ModelFormatError,
+    SMPLModel,
+    validate_model_arrays,
+    validate_model_layout,
 )
 
 __all__ = [

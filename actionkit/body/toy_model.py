@@ -12,8 +12,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .body_model import SMPLModel
 from .skeleton import NUM_JOINTS, NUM_POSE_FEATURES, SMPL_JOINT_NAMES, SMPL_PARENTS
+from .smpl import SMPLModel
 
 
 def _bone_direction(name: str) -> np.ndarray:

@@ -30,7 +30,7 @@ difference, and the rig's joint defaults are those of that default mix; see
 not packaged and stay at their average (no targets).
 
 Shapes: ``N`` mesh vertices (19,158), ``T`` targets, ``B`` bodies. Mesh
-coordinates throughout (decimetres, Y up; see :mod:`actionkit.makehuman.assets`).
+coordinates throughout (decimetres, Y up; see :mod:`actionkit.body.makehuman.assets`).
 """
 
 from __future__ import annotations

@@ -1,5 +1,5 @@
 """The PLY scan: the header read and bounded (``MAX_PLY_HEADER_BYTES``, ``MAX_VERTICES``,
-``MAX_FACES``, ``MAX_LIST_LENGTH``, read from :mod:`actionkit.export` at call time), then
+``MAX_FACES``, ``MAX_LIST_LENGTH``, read from :mod:`actionkit.viz.export` at call time), then
 the ASCII or binary body checked to hold exactly the rows, values and in-range face indices
 the header declares, before trimesh parses it. Refusals are :class:`MeshFormatError`."""
 

@@ -1,6 +1,6 @@
 """What the export package and its scanners share: :class:`MeshFormatError`, the one shape
 of every refusal (:func:`_refuse`), the clipped quotes of file text in messages, and
-:class:`_Declared`, what a raw-file scan reports for :func:`actionkit.export.load_mesh` to
+:class:`_Declared`, what a raw-file scan reports for :func:`actionkit.viz.export.load_mesh` to
 check trimesh's reading against. A leaf module, so that the scanners need not import the
 package's ``__init__`` for these."""
 

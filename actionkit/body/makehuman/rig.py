@@ -7,7 +7,7 @@ So a bone's posed matrix is ``M_b = M_parent @ (B_parent^-1 @ B_b) @ L_b`` with
 transform is ``M_b @ B_b^-1``. Everything here works in whatever space the
 head and tail positions are given in; the rig file's rolls are defined in
 Blender's Z-up space, so positions must be converted there first
-(:func:`~actionkit.makehuman.assets.mesh_to_blender`).
+(:func:`~actionkit.body.makehuman.assets.mesh_to_blender`).
 
 Taught in ``notebooks/01_build_smpl.ipynb``.
 """

@@ -1,7 +1,7 @@
 """The GLB scan: the binary glTF header and chunks, then the JSON document's buffers,
 buffer views, accessors, primitives and node tree checked so that trimesh never reads
 outside the file's bytes nor builds more than ``MAX_VERTICES`` vertices (nodes that instance
-one mesh many times included). The limits are read from :mod:`actionkit.export` at call
+one mesh many times included). The limits are read from :mod:`actionkit.viz.export` at call
 time, where a user may change them. Refusals are :class:`MeshFormatError`."""
 
 from __future__ import annotations

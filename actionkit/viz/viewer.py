@@ -1,7 +1,7 @@
 """Interactive 3D views of bodies and motions in notebooks: drag to turn, sliders to shape.
 
 The view is rendered on the server: each change re-poses the body with a
-jitted forward pass, renders it off-screen with :func:`actionkit.render.render_mesh`
+jitted forward pass, renders it off-screen with :func:`actionkit.viz.render.render_mesh`
 (the same function that draws every figure) and sends the PNG to an
 ``ipywidgets.Image``; mouse drags on the image (``ipyevents``) turn the camera
 and the wheel zooms. Why not a WebGL widget: this needs no WebGL, no trame
@@ -37,9 +37,9 @@ from collections.abc import Sequence
 import jax
 import numpy as np
 
+from ..body.skeleton import SMPL_JOINT_NAMES, SMPL_PARENTS
+from ..body.smpl import smpl_forward
 from . import render
-from .body_model import smpl_forward
-from .skeleton import SMPL_JOINT_NAMES, SMPL_PARENTS
 
 MODE_ENV = "ACTIONKIT_VIEWER"
 MODES = ("interactive", "static", "auto")
@@ -346,11 +346,11 @@ class BodyView(_Viewport):
     """One body, re-posed and re-rendered on every :meth:`update`.
 
     Args:
-      model: an :class:`~actionkit.body_model.SMPLModel` (e.g. ``load_body()``).
+      model: an :class:`~actionkit.body.smpl.SMPLModel` (e.g. ``load_body()``).
       betas: ``[S']`` shape, ``S' <= S`` (default zeros); pose ``[72]`` axis-angle
         (default the rest pose); transl ``[3]`` metres (default zeros).
       window_size: ``(W, H)`` pixels of the image.
-      view: a name in :data:`actionkit.render.VIEWS` or ``(azimuth, elevation)`` degrees.
+      view: a name in :data:`actionkit.viz.render.VIEWS` or ``(azimuth, elevation)`` degrees.
       show_joints: draw the skeleton through a see-through body.
 
     Attributes: ``betas [S]``, ``pose [72]``, ``transl [3]`` (numpy float32),

@@ -1,6 +1,6 @@
 """The OBJ scan: a cheap check of the raw text before trimesh parses it (every ``v`` and
 ``f`` record's shape, integer face indices that name a vertex, the counts in the first line
-of a file :func:`actionkit.export.export_mesh` wrote), and the writer's half of that first
+of a file :func:`actionkit.viz.export.export_mesh` wrote), and the writer's half of that first
 line (:func:`_obj_header`). Refusals are :class:`MeshFormatError`."""
 
 from __future__ import annotations

@@ -34,7 +34,7 @@ from collections.abc import Iterable, Iterator, Sequence
 
 import numpy as np
 
-from ._io import atomic_open, atomic_path
+from .._io import atomic_open, atomic_path
 
 # named views: (azimuth, elevation) in degrees, see the module docstring
 VIEWS: dict[str, tuple[float, float]] = {
@@ -720,10 +720,10 @@ def render_mesh(
         by ``cmap`` over ``clim`` (default: the values' range). Default: ``color``.
       color: the mesh colour without ``colors`` (default :data:`SKIN`).
       cmap: ``"sequential"``, ``"diverging"`` or ``[n, 3]`` colours
-        (:func:`actionkit.palettes.scalar_colors`).
+        (:func:`actionkit.viz.palettes.scalar_colors`).
       joints: ``[J, 3]`` drawn as spheres; with ``parents`` (``J`` ints, -1 at
         the root) the bones too, as tubes. SMPL's 24 joints get the kit's limb
-        colours (:func:`actionkit.palettes.joint_colors`), others ``joint_colors``.
+        colours (:func:`actionkit.viz.palettes.joint_colors`), others ``joint_colors``.
       show_mesh_opacity: the mesh's opacity in [0, 1]; default 0.35 with
         joints (the skeleton shows through), else 1; 0 draws no mesh.
       window_size: ``(W, H)`` pixels; the image is ``[H, W, 3]``. Default (600, 800).

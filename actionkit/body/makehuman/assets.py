@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..paths import DATA_DIR
+from ...paths import DATA_DIR
 
 ASSET_DIR = DATA_DIR / "makehuman"
 TARGET_DIR = ASSET_DIR / "targets"

@@ -36,7 +36,7 @@ def _random_rotations(key, shape):
 
 def check_pose_features(fn) -> Verdict:
     """Notebook 00: ``fn(rotations [..., 24, 3, 3]) -> [..., 207]``, SMPL's pose feature."""
-    from .body_model import pose_features
+    from .smpl import pose_features
 
     rots = _random_rotations(jax.random.key(0), (2, 24))
     want = np.asarray(pose_features(rots))

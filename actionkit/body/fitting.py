@@ -6,7 +6,7 @@ skeleton, but not the two learned parts of SMPL:
 - **pose blend shapes** (``posedirs``), the correctives that fix LBS's
   artifacts. :func:`fit_pose_blend_shapes` learns them so that LBS plus
   correctives approaches dual quaternion skinning
-  (:func:`~actionkit.skinning.dual_quaternion_skinning`), a volume-preserving
+  (:func:`~actionkit.body.skinning.dual_quaternion_skinning`), a volume-preserving
   target, on random poses (:func:`sample_poses`);
 - a **joint regressor** (``J_regressor``), so that joints follow body shape.
   :func:`fit_joint_regressor` fits a sparse, non-negative, rows-sum-to-1 one
@@ -29,7 +29,11 @@ import numpy as np
 import scipy.optimize
 from tqdm import tqdm  # plain text bars: tqdm.auto warns in kernels without ipywidgets
 
-from .body_model import (
+from .kinematics import forward_kinematics
+from .rotations import axis_angle_to_matrix
+from .skeleton import NUM_JOINTS, NUM_POSE_FEATURES, SMPL_JOINT_NAMES
+from .skinning import dual_quaternion_skinning
+from .smpl import (
     SMPLModel,
     linear_blend_skinning,
     pose_blend,
@@ -37,10 +41,6 @@ from .body_model import (
     regress_joints,
     skinning_transforms,
 )
-from .kinematics import forward_kinematics
-from .rotations import axis_angle_to_matrix
-from .skeleton import NUM_JOINTS, NUM_POSE_FEATURES, SMPL_JOINT_NAMES
-from .skinning import dual_quaternion_skinning
 
 # reported regions: vertices whose *dominant* joint (largest weight) is one of these
 REGIONS: dict[str, tuple[str, ...]] = {
@@ -274,7 +274,7 @@ def fit_pose_blend_shapes(
       key: ``jax.random`` key for the poses; same key, same result.
       num_poses: ``N``, training plus held-out.
       target: ``"dqs"`` or a skinning function with the signature of
-        :func:`~actionkit.skinning.dual_quaternion_skinning`.
+        :func:`~actionkit.body.skinning.dual_quaternion_skinning`.
       ridge: ridge weight on ``||P||^2`` (relative to the mean over poses).
       holdout: fraction of the poses held out for the report, in ``(0, 1)``.
       batch: poses per jitted step (peak memory grows as ``batch * V * J``).
