@@ -4,6 +4,7 @@
     python3 tasks.py figures   # regenerate every figure into figures/
     python3 tasks.py test      # unit tests + strict nbval over notebooks/
     python3 tasks.py lab       # JupyterLab with live widgets (installs the extras)
+    python3 tasks.py notebooks # instructors: student copies from notebooks/solutions, run both
 
 Each creates a virtual environment in ``.venv`` when it is missing (override
 with ``ACTIONKIT_VENV``), installs the kit into it in editable mode with its
@@ -62,7 +63,7 @@ def ensure_env(extras: str = EXTRAS) -> Path:
 
 
 def main(argv: list[str]) -> int:
-    if not argv or argv[0] not in ("figures", "test", "bench", "env", "lab"):
+    if not argv or argv[0] not in ("figures", "test", "bench", "env", "lab", "notebooks"):
         print(__doc__)
         return 2
     command, rest = argv[0], argv[1:]
@@ -73,8 +74,8 @@ def main(argv: list[str]) -> int:
     if command == "env":
         print(py)
         return 0
-    if command == "figures":
-        return _run([py, "-m", "actionkit", "figures", *rest], cwd=ROOT)
+    if command in ("figures", "notebooks"):
+        return _run([py, "-m", "actionkit", command, *rest], cwd=ROOT)
     if command == "bench":
         status = 0
         for script in sorted((ROOT / "benchmarks").glob("bench_*.py")):

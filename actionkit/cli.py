@@ -3,6 +3,7 @@
     actionkit figures [--list] [--only ID ...] [--force] [--out DIR] [--cache DIR]
     actionkit build-body [--preset default|full|test] [--out FILE] [--check]
     actionkit build-cmu [--cmu-dir DIR] [--out FILE]
+    actionkit notebooks [--execute] [--only NAME ...]
 
 Each subcommand is a pair of functions in :data:`COMMANDS`: one adds its
 arguments to an argparse sub-parser, one runs it and returns the exit status.
@@ -142,6 +143,21 @@ def _build_cmu_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _notebooks_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--execute",
+        action="store_true",
+        help="also run the instructor and student copies and store their outputs",
+    )
+    p.add_argument("--only", nargs="+", metavar="NAME", help="execute only notebooks named so")
+
+
+def _notebooks_run(args: argparse.Namespace) -> int:
+    from . import notebooks
+
+    return notebooks.run(execute=args.execute, only=args.only)
+
+
 # name -> (help, add arguments, run)
 COMMANDS: dict[str, tuple[str, Callable, Callable[[argparse.Namespace], int]]] = {
     "figures": ("draw the registered figures into a folder", _figures_args, _figures_run),
@@ -154,6 +170,11 @@ COMMANDS: dict[str, tuple[str, Callable, Callable[[argparse.Namespace], int]]] =
         "retarget the CMU motion-capture clips onto the kit's body",
         _build_cmu_args,
         _build_cmu_run,
+    ),
+    "notebooks": (
+        "make the student notebooks from notebooks/solutions (and run both copies)",
+        _notebooks_args,
+        _notebooks_run,
     ),
 }
 
