@@ -28,6 +28,9 @@ class Verdict:
         return self.ok
 
 
+# === notebook 00 (owned by the 00 rewrite) ============================================
+
+
 def _random_rotations(key, shape):
     from .rotations import axis_angle_to_matrix
 
@@ -95,6 +98,9 @@ def check_rest_offsets(fn) -> Verdict:
     return Verdict(False, "offsets differ; joint j's offset is J[j] - J[parents[j]]")
 
 
+# === notebook 01 (owned by the 01 rewrite) ============================================
+
+
 def check_merged_bone(bone: str, answer: str) -> Verdict:
     """Notebook 01: which SMPL joint does CMU bone ``bone`` end up in?"""
     from .makehuman.build import SMPL_FROM_CMU
@@ -135,6 +141,9 @@ def check_shape_scaling(fn) -> Verdict:
             False, "divide the singular values by sqrt(N - 1) to get standard deviations"
         )
     return Verdict(False, "scale each component (row) by its own standard deviation")
+
+
+# === notebook 02: moves to actionkit/motion/exercises.py ===============================
 
 
 def check_euler_order(answer: str, channels: str = "Zrotation Yrotation Xrotation") -> Verdict:
