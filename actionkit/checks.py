@@ -92,3 +92,30 @@ def run_student(fn: Callable, *args, name: str | None = None) -> tuple[Any, Verd
         return None, not_done(f"write the body of {label} (replace the raise NotImplementedError)")
     except Exception as err:  # noqa: BLE001 - the student's code: report, don't crash the notebook
         return None, wrong(f"{label} raised {type(err).__name__}: {str(err)[:200]}")
+
+
+def check_value(value, expected, *, right_message: str, hint: str, mistakes=None,
+                rtol: float = 1e-9, name: str = "my_answer") -> Verdict:  # fmt: skip
+    """A numeric answer, judged without giving it away.
+
+    Args:
+      value: what the student wrote (``None`` / ``...`` means not done yet).
+      expected: the right number (never shown).
+      right_message: what to say when it is right (it may explain the answer).
+      hint: what to say for a wrong answer no ``mistakes`` entry recognises;
+        a nudge at the reasoning, never the number.
+      mistakes: ``{wrong value: explanation}`` for the usual slips, e.g.
+        ``{468: "you counted the root: ..."}``.
+    """
+    if is_stub(value):
+        return not_done(f"replace the {value!r} in {name} with your number")
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        return wrong(f"{name} should be a number, got {type(value).__name__}")
+    if abs(number - float(expected)) <= rtol * max(abs(float(expected)), 1.0):
+        return right(right_message, value)
+    for slip, why in (mistakes or {}).items():
+        if abs(number - float(slip)) <= rtol * max(abs(float(slip)), 1.0):
+            return wrong(why)
+    return wrong(hint)
