@@ -125,7 +125,7 @@ def test_deterministic_and_no_leaks(body):
     b = render.render_mesh(*body, window_size=SIZE)
     assert np.array_equal(a, b)  # same input, same pixels, whatever was drawn in between
     assert len(pv.plotting.plotter._ALL_PLOTTERS) == n_plotters  # one plotter, reused
-    assert len(render._PLOTTER.renderer.actors) == 0  # nothing left in its scene
+    assert len(render.pyvista_backend._PLOTTER.renderer.actors) == 0  # nothing left in its scene
 
 
 @needs_pyvista
@@ -249,8 +249,8 @@ def test_matplotlib_fallback(body):
 
 
 def test_fallback_is_automatic_and_warns_once(body, monkeypatch):
-    monkeypatch.setattr(render, "_BACKEND", (False, "no OpenGL in this test"))
-    monkeypatch.setattr(render, "_WARNED", [])
+    monkeypatch.setattr(render.backends, "_BACKEND", (False, "no OpenGL in this test"))
+    monkeypatch.setattr(render.backends, "_WARNED", [])
     with pytest.warns(RuntimeWarning, match="no OpenGL in this test"):
         img = render.render_mesh(*body, window_size=SIZE)
     assert silhouette(img).mean() > 0.15
@@ -263,10 +263,10 @@ def test_fallback_when_this_process_cannot_make_a_plotter(body, monkeypatch):
     def no_gl(window_size):
         raise RuntimeError("EGL: no display")
 
-    monkeypatch.setattr(render, "_BACKEND", (True, "the probe passed"))
-    monkeypatch.setattr(render, "_PLOTTER", None)
-    monkeypatch.setattr(render, "_plotter", no_gl)
-    monkeypatch.setattr(render, "_WARNED", [])
+    monkeypatch.setattr(render.backends, "_BACKEND", (True, "the probe passed"))
+    monkeypatch.setattr(render.pyvista_backend, "_PLOTTER", None)
+    monkeypatch.setattr(render.pyvista_backend, "_plotter", no_gl)
+    monkeypatch.setattr(render.backends, "_WARNED", [])
     with pytest.warns(RuntimeWarning, match="EGL: no display"):
         img = render.render_mesh(*body, window_size=SIZE)
     assert silhouette(img).mean() > 0.15

@@ -20,7 +20,7 @@ FEET = [J[n] for n in ("left_ankle", "right_ankle", "left_foot", "right_foot")]
 
 @pytest.fixture(scope="module")
 def body():
-    return S._default_model()
+    return S.forward._default_model()
 
 
 @pytest.fixture(scope="module")
@@ -96,8 +96,8 @@ def test_dataset_stable_when_actions_are_added():
 
 def test_generator_joints_match_smpl_forward(body, clips):
     c = clips["kick"]
-    rest, _ = S._rest_body(body, jnp.asarray(c.betas))
-    fk = np.asarray(S._posed_joints(jnp.asarray(c.pose), rest)) + c.transl[:, None]
+    rest, _ = S.forward._rest_body(body, jnp.asarray(c.betas))
+    fk = np.asarray(S.forward._posed_joints(jnp.asarray(c.pose), rest)) + c.transl[:, None]
     # the same float32 kinematics as smpl_forward's joints (_joints casts to float64)
     assert_close(fk, _joints(body, c), dtype=np.float32)
 

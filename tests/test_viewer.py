@@ -69,7 +69,7 @@ def test_mode_from_env_and_override(monkeypatch):
 def test_auto_is_static_outside_a_kernel(monkeypatch):
     monkeypatch.delenv(viewer.MODE_ENV, raising=False)
     assert viewer.viewer_mode() == "static"  # pytest is not a Jupyter kernel
-    monkeypatch.setattr(viewer, "_in_kernel", lambda: True)
+    monkeypatch.setattr(viewer.mode, "_in_kernel", lambda: True)
     assert viewer.viewer_mode() == "interactive"
 
 
@@ -233,8 +233,8 @@ def test_player_static_filmstrip_and_side_by_side(body):
 
 def test_matplotlib_fallback_notice_once(body, monkeypatch, capsys):
     monkeypatch.setenv(render.BACKEND_ENV, "matplotlib")
-    monkeypatch.setattr(render, "_BACKEND", None)  # forget the cached probe
-    monkeypatch.setattr(viewer, "_NOTICE", [])
+    monkeypatch.setattr(render.backends, "_BACKEND", None)  # forget the cached probe
+    monkeypatch.setattr(viewer.mode, "_NOTICE", [])
     view = viewer.BodyView(body, window_size=(60, 80))
     view.update(betas=[1.0])
     lines = [ln for ln in capsys.readouterr().out.splitlines() if "matplotlib" in ln]
