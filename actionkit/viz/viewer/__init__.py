@@ -23,7 +23,7 @@ One update of a 6,892-vertex body (forward + render + PNG) takes ~35 ms at
 360 x 480 with pyvista (``benchmarks/bench_viewer.py``). Neither pyvista nor
 ipywidgets is imported with this module.
 
-Used by ``notebooks/00_smpl_forward.ipynb`` (:func:`body_explorer`) and the
+Used by ``notebooks/01_build_smpl.ipynb`` (:func:`body_explorer`) and the
 motion notebooks (:class:`MotionPlayer`, :class:`SideBySidePlayer`).
 
 | module | what |

@@ -67,7 +67,7 @@ def shape_pose_controls(view: BodyView, *, betas: int = 10, joints: Sequence[str
 
 
 def body_explorer(model, **kwargs):
-    """A body with shape and pose sliders beside it (taught in ``00_smpl_forward.ipynb``).
+    """A body with shape and pose sliders beside it (taught in ``01_build_smpl.ipynb``).
 
     Interactive mode: an ``ipywidgets.HBox`` (view | sliders). Static mode: a
     :class:`StaticView` of the body and a line saying where the sliders appear.
