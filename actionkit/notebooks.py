@@ -113,15 +113,18 @@ def _write(nb, path: Path) -> None:
         nbformat.write(nb, fh)
 
 
-def make_student_copies(solutions=SOLUTIONS_DIR, students=NOTEBOOK_DIR) -> list[Path]:
+def make_student_copies(solutions=SOLUTIONS_DIR, students=NOTEBOOK_DIR, only=None) -> list[Path]:
     """Write ``students/NAME.ipynb`` for each ``solutions/NAME.ipynb``; return the paths.
 
-    A student copy whose cells are unchanged keeps its stored outputs.
+    ``only``: names (or parts of names) to make; default all. A student copy whose
+    cells are unchanged keeps its stored outputs.
     """
     import nbformat
 
     written = []
     for src in sorted(Path(solutions).glob("*.ipynb")):
+        if only and not any(o in src.name for o in only):
+            continue
         dst = Path(students) / src.name
         fresh = student_copy(nbformat.read(src, as_version=4), src.name)
         if dst.exists():
@@ -172,7 +175,7 @@ def _stamp(text):
 
 def run(execute: bool = False, only=None, out=print) -> int:
     """The ``actionkit notebooks`` command: regenerate student copies, optionally execute both."""
-    written = make_student_copies()
+    written = make_student_copies(only=only)
     for p in written:
         out(f"student copy written: {p.relative_to(REPO_ROOT)}")
     if not execute:
