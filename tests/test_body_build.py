@@ -95,7 +95,7 @@ def test_shape_space_is_scaled_pca(body):
 
 
 def test_joints_follow_body_shape(body):
-    # the first component is mostly stature; the regressed skeleton must scale with it
+    # the first component is overall size (height and span); the skeleton must scale with it
     def span(beta1):
         out = smpl_forward(body, jnp.zeros(72), jnp.array([beta1] + [0.0] * 9))
         v, j = np.asarray(out.vertices), np.asarray(out.joints)

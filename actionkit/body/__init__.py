@@ -11,6 +11,7 @@ model files, skinning and fitting, a toy model, and the kit's own MakeHuman body
 | ``toy_model`` | a random valid model for tests | 00 |
 | ``skinning`` | dual-quaternion skinning | 01 |
 | ``fitting`` | pose-blend-shape and regressor fits | 01 |
+| ``evaluate`` | skinning errors per region, the candy-wrapper sweep, shape sizes | 01 |
 | ``makehuman`` | the kit's body from CC0 MakeHuman assets | 01 |
 | ``exercises`` | the checks of notebooks 00 and 01 | 00, 01 |
 """

@@ -1,4 +1,5 @@
-"""Dual quaternion skinning (Kavan et al. 2007), the volume-preserving twin of LBS.
+"""Dual quaternion skinning (Kavan et al. 2007): blends rotations, not matrices, so a
+twisted joint keeps its girth where LBS collapses (and it bulges a little at bends).
 
 Linear blend skinning (:func:`actionkit.body.smpl.linear_blend_skinning`)
 averages the joints' 3x4 matrices. An average of rotations is not a rotation:
