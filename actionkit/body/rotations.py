@@ -124,6 +124,21 @@ def quaternion_to_matrix(quat):
     return jnp.stack([jnp.stack(r, -1) for r in rows], -2)
 
 
+def quaternion_multiply(a, b):
+    """Hamilton product ``a b`` of quaternions ``(w, x, y, z)``. ``[..., 4], [..., 4] -> [..., 4]``.
+
+    For unit quaternions it composes rotations like the matrix product:
+    ``quaternion_to_matrix(a b) == quaternion_to_matrix(a) @ quaternion_to_matrix(b)``
+    (``b`` acts first). Leading dims broadcast.
+    """
+    a, b = jnp.broadcast_arrays(_check_last(a, "a", (4,)), _check_last(b, "b", (4,)))
+    aw, av = a[..., :1], a[..., 1:]
+    bw, bv = b[..., :1], b[..., 1:]
+    w = aw * bw - jnp.sum(av * bv, axis=-1, keepdims=True)
+    v = aw * bv + bw * av + jnp.cross(av, bv)
+    return jnp.concatenate([w, v], axis=-1)
+
+
 def quaternion_to_axis_angle(quat):
     """Unit quaternion to rotation vector with angle in ``[0, pi]``. ``[..., 4] -> [..., 3]``.
 
