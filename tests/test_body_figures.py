@@ -6,7 +6,7 @@ import matplotlib.image
 import numpy as np
 import pytest
 from matplotlib.figure import Figure
-from numerics import assert_close, assert_near, is_close
+from numerics import assert_close, is_close
 
 from actionkit.cache import Cache
 from actionkit.figures import FigureContext, body_figs, get_figure, make_figures
@@ -65,13 +65,51 @@ def test_gallery_bodies_follow_the_key():
     assert_close(v1[..., 1].min(axis=1), 0.0, scale=np.abs(v1[..., 1]).max(), dtype=v1.dtype)
 
 
-def test_pose_blend_comparison_is_consistent():
+@pytest.fixture(scope="module")
+def sweep():
+    from actionkit.body.evaluate import twist_sweep
+
+    return twist_sweep(body_figs._body(), (90.0, 180.0))
+
+
+def test_candy_wrapper_colours_show_the_collapse(sweep):
     model = body_figs._body()
-    out = body_figs.skinning_comparison(model, body_figs.arm_stress_pose())
-    # the three skinnings agree away from the bent joints (the head, bound to one joint)
-    head = np.argmax(np.asarray(model.weights), axis=1) == body_figs.SMPL_JOINT_NAMES.index("head")
-    for k in ("lbs", "lbs_blend"):
-        assert_near(out[k][head], out["dqs"][head], atol=2e-3, err_msg=k,
-                    why="head vertices are skinned (almost) to one joint only, and "
-                        "its pose correctives are small: within 2 mm")  # fmt: skip
-    assert np.abs(out["lbs"] - out["dqs"]).max() > 5e-3  # but the stressed arm differs
+    lost = {m: body_figs.twist_render_colors(sweep, m, model.num_vertices) for m in sweep.radius_mm}
+    assert lost["lbs"].shape == (model.num_vertices,) and lost["lbs"].min() >= 0
+    assert lost["lbs"].max() > 20, "a half turn costs the elbow centimetres of radius under LBS"
+    assert lost["dqs"].max() < 0.01, "DQS turns every vertex rigidly about the bone"
+    unmeasured = np.setdiff1d(np.arange(model.num_vertices), sweep.vertices)
+    assert not lost["lbs"][unmeasured].any()
+
+
+def test_radius_profiles_plot_every_angle_and_say_the_narrowest(sweep):
+    ax = body_figs.plot_radius_profiles(sweep, "lbs")
+    curves = [line for line in ax.get_lines() if not line.get_label().startswith("_")]
+    assert len(curves) == 1 + len(sweep.angles_deg)  # the rest pose, then each angle
+    ratio, _ = sweep.narrowest("lbs")
+    assert f"narrowest {100 * ratio[-1]:.0f}%" in ax.get_title()
+
+
+def test_pose_blend_figure_draws_a_given_sweep(sweep):
+    fig = body_figs.draw_pose_blend_shapes(Figure(figsize=body_figs.POSE_BLEND_SIZE), sweep)
+    titles = [ax.get_title() for ax in fig.axes]
+    assert sum("narrowest" in t for t in titles) == 3
+    assert any("no radius lost" in t for t in titles)  # DQS
+
+
+def test_shape_components_of_another_model(toy_model):
+    fig = body_figs.draw_shape_components(
+        Figure(figsize=(6, 3)), model=toy_model, variance=np.full(toy_model.num_betas, 0.1)
+    )
+    assert len([ax for ax in fig.axes if ax.get_images()]) == 2 * toy_model.num_betas
+    labels = [t.get_text() for ax in fig.axes for t in ax.texts]
+    assert sum("height" in t and "span" in t for t in labels) == toy_model.num_betas
+
+
+def test_gallery_labels_every_beta_and_the_stature():
+    fig = body_figs.draw_gallery(Figure(figsize=(6, 4)), jax.random.key(0), num=2, ncols=2)
+    bars = [ax for ax in fig.axes if ax.patches]
+    assert len(bars) == 2 and all(len(ax.patches) == 10 for ax in bars)
+    assert_close(bars[0].get_ylim(), (-3.0, 3.0))  # one beta scale for every body
+    titles = [ax.get_title() for ax in fig.axes if ax.get_images()]
+    assert all(t.startswith("stature ") and t.endswith(" cm") for t in titles)

@@ -6,13 +6,17 @@ skeleton, but not the two learned parts of SMPL:
 - **pose blend shapes** (``posedirs``), the correctives that fix LBS's
   artifacts. :func:`fit_pose_blend_shapes` learns them so that LBS plus
   correctives approaches dual quaternion skinning
-  (:func:`~actionkit.body.skinning.dual_quaternion_skinning`), a volume-preserving
-  target, on random poses (:func:`sample_poses`);
+  (:func:`~actionkit.body.skinning.dual_quaternion_skinning`), which does not
+  collapse twisted limbs (it does not keep volume either: it bulges at bends),
+  on random poses (:func:`sample_poses`);
 - a **joint regressor** (``J_regressor``), so that joints follow body shape.
   :func:`fit_joint_regressor` fits a sparse, non-negative, rows-sum-to-1 one
   from example shapes and their joints.
 
-Both are generic over any SMPL-format model and tested on the toy model.
+The shape space is a PCA of a population (:func:`principal_components`), its
+components scaled by their standard deviations (:func:`scale_components`).
+
+All are generic over any SMPL-format model and tested on the toy model.
 Units: metres in, millimetres in the reports. Shapes: ``N`` poses or shapes,
 ``V`` vertices, ``J`` joints, ``P = 207`` pose features.
 """
@@ -472,3 +476,58 @@ def fit_joint_regressor(
         "nonzeros": np.count_nonzero(regressor, axis=1),
     }
     return regressor, report
+
+
+# --- shape space ---------------------------------------------------------------------
+
+
+def principal_components(bodies):
+    """PCA of a population of bodies, the way the build's shape space is made.
+
+    Computed through the small ``N x N`` Gram matrix (the same components as an SVD
+    of the centred data, as ``N << 3V``); each component's sign is fixed so that its
+    largest entry is positive (a decomposition leaves it arbitrary). This is the
+    first half of :func:`actionkit.body.makehuman.build.shape_space`, which then scales
+    the components with :func:`scale_components`.
+
+    Args:
+      bodies: ``[N, V, 3]`` the population, in one pose (metres).
+    Returns:
+      ``(mean [V, 3], components [N - 1, V * 3], singular_values [N - 1])``: unit-length
+      rows, largest singular value first (centring leaves rank ``N - 1``). Row ``k``
+      flattens ``[V, 3]`` as ``3 v + c``.
+    """
+    bodies = np.asarray(bodies, np.float64)
+    if bodies.ndim != 3 or bodies.shape[-1] != 3 or len(bodies) < 2:
+        raise ValueError(f"bodies: expected shape [N, V, 3] with N >= 2, got {bodies.shape}")
+    n, v, _ = bodies.shape
+    flat = bodies.reshape(n, -1)
+    mean = flat.mean(0)
+    centred = flat - mean
+    eigval, eigvec = np.linalg.eigh(centred @ centred.T)
+    order = np.argsort(eigval)[::-1][: n - 1]
+    sing = np.sqrt(np.clip(eigval[order], 0.0, None))
+    comps = (eigvec[:, order].T @ centred) / sing[:, None]
+    signs = np.sign(comps[np.arange(len(comps)), np.abs(comps).argmax(1)])
+    return mean.reshape(v, 3), comps * signs[:, None], sing
+
+
+def scale_components(components, singular_values, num_bodies: int):
+    """``[K, D], [K] -> [K, D]``: each unit component times its standard deviation.
+
+    With ``N`` bodies the sample covariance of the centred data ``X`` is
+    ``X^T X / (N - 1)``; its eigenvalue along component ``k`` is ``s_k^2 / (N - 1)``,
+    so the standard deviation is ``s_k / sqrt(N - 1)``, and ``beta ~ N(0, I)`` then
+    draws bodies with the population's spread (as in SMPL). Taught, as an exercise,
+    in ``notebooks/01_build_smpl.ipynb``.
+    """
+    components = np.asarray(components, np.float64)
+    singular_values = np.asarray(singular_values, np.float64)
+    if components.ndim != 2 or singular_values.shape != components.shape[:1]:
+        raise ValueError(
+            f"components [K, D] and singular_values [K]: got {components.shape} "
+            f"and {singular_values.shape}"
+        )
+    if num_bodies < 2:
+        raise ValueError(f"num_bodies: expected at least 2, got {num_bodies}")
+    return components * (singular_values / np.sqrt(num_bodies - 1))[:, None]

@@ -9,7 +9,6 @@ T-pose. In a front view the body's *left* side is on the image's right.
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 
 import numpy as np
@@ -24,20 +23,20 @@ from .style import TITLE_COLOR
 TEMPLATE_TITLE = "The kit's body: template, 24 joints and bones"
 WEIGHTS_TITLE = "Skinning weights: which joints move each vertex"
 SHAPES_TITLE = "The 10 shape components at -3 and +3 standard deviations"
-POSE_BLEND_TITLE = (
-    "Pose blend shapes on a bent, twisted left arm: distance to dual-quaternion skinning"
+POSE_BLEND_TITLE = "The candy wrapper: a twisted forearm under LBS, LBS + pose correctives and DQS"
+GALLERY_TITLE = (
+    "Eight random bodies on one scale and floor: betas ~ N(0, I) (bars), "
+    "poses from sample_poses(scale=0.35)"
 )
-GALLERY_TITLE = "Eight random bodies: betas ~ N(0, I), poses from sample_poses(scale=0.35)"
 
 # figure sizes in inches (the tests check the PNGs against these at the registry's dpi)
 TEMPLATE_SIZE = (10.0, 4.3)
 WEIGHTS_SIZE = (10.0, 7.6)
-SHAPES_SIZE = (14.0, 3.7)
-POSE_BLEND_SIZE = (11.0, 4.6)
-GALLERY_SIZE = (10.0, 7.4)
+SHAPES_SIZE = (14.0, 4.1)
+POSE_BLEND_SIZE = (12.0, 7.2)
+GALLERY_SIZE = (10.0, 9.0)
 
 WEIGHT_JOINTS = ("left_shoulder", "left_elbow", "left_knee")
-ARM_JOINTS = ("left_collar", "left_shoulder", "left_elbow", "left_wrist", "left_hand")
 GALLERY_POSE_SCALE = 0.35
 
 
@@ -185,26 +184,43 @@ def shape_component_vertices(model, sigma: float = 3.0) -> np.ndarray:
     return _np(v).reshape(2, s, -1, 3)
 
 
-def draw_shape_components(fig: Figure, sigma: float = 3.0, window=(240, 220)) -> Figure:
-    """2 x S grid of front views, one shared box, columns labelled with explained variance."""
+def draw_shape_components(fig: Figure, sigma: float = 3.0, window=(240, 220), model=None,
+                          variance=None) -> Figure:  # fmt: skip
+    """2 x S grid of front views on one shared box and floor; each column is labelled
+    with its explained variance (top) and its height and arm-span change (bottom).
+
+    ``model`` defaults to the packaged body and ``variance`` (``[S]`` fractions) to its
+    build report; pass both to draw another shape space (the notebook's small one).
+    """
+    from ..body.evaluate import shape_component_sizes
     from ..body.makehuman.build import load_report
     from ..viz.render import render_mesh
 
-    model = _body()
+    model = _body() if model is None else model
+    if variance is None:
+        variance = load_report()["shape_space"]["explained_variance"]
     faces = np.asarray(model.faces)
     verts = shape_component_vertices(model, sigma)
-    variance = load_report()["shape_space"]["explained_variance"]
+    verts[..., 1] -= verts[..., 1].min(axis=-1)[..., None]  # every body on one floor, y = 0
+    sizes = shape_component_sizes(model, sigma)
     box = _box(verts, pad=0.01)  # shared by every panel, so sizes compare
     s = verts.shape[1]
-    axes = fig.subplots(2, s, gridspec_kw=dict(wspace=0.0, hspace=0.0))
+    axes = fig.subplots(2, s, gridspec_kw=dict(wspace=0.0, hspace=0.0), squeeze=False)
     for row, sign in enumerate(("-", "+")):
         for k in range(s):
             img = render_mesh(verts[row, k], faces, view="front", window_size=window,
-                              bounds=box, margin=0.01)  # fmt: skip
+                              bounds=box, margin=0.01, floor=0.0)  # fmt: skip
             pct = 100 * variance[k]
             pct = f"{pct:.1f}%" if pct >= 1 else f"{pct:.2f}%"  # the tail is well under 1%
             title = rf"$\beta_{{{k + 1}}}$  {pct}" if row == 0 else ""
             show_image(axes[row, k], img, title, fontsize=9)
+            if row == 1:  # what +sigma does to the body's size
+                # rounded first, so a change under 0.05 cm reads +0.0, not -0.0
+                dh, ds = (round(float(sizes[key][k, 1]), 1) + 0.0
+                          for key in ("height_cm", "arm_span_cm"))  # fmt: skip
+                axes[row, k].text(0.5, -0.02, f"height {dh:+.1f} cm\nspan {ds:+.1f} cm",
+                                  transform=axes[row, k].transAxes, ha="center", va="top",
+                                  fontsize=7.5, color=TITLE_COLOR)  # fmt: skip
         # a row label where axis labels would sit (the axes are off, so use text)
         axes[row, 0].text(-0.04, 0.5, f"{sign}{sigma:g}σ", transform=axes[row, 0].transAxes,
                           rotation=90, ha="right", va="center", fontsize=10)  # fmt: skip
@@ -213,101 +229,96 @@ def draw_shape_components(fig: Figure, sigma: float = 3.0, window=(240, 220)) ->
 
 @register("body_shape_components", title=SHAPES_TITLE)
 def body_shape_components(ctx: FigureContext) -> Figure:
-    """Each shape component at -3 and +3 sigma, on one scale, with its explained variance."""
+    """Each shape component at -3 and +3 sigma, on one scale, with its explained variance
+    and what +3 sigma does to height and arm span."""
     return draw_shape_components(_figure(SHAPES_SIZE, SHAPES_TITLE))
 
 
-# --- 4. pose blend shapes ----------------------------------------------------------
+# --- 4. the candy wrapper and the pose correctives ---------------------------------
+
+METHOD_TITLES = {"lbs": "plain LBS", "corrected": "LBS + pose correctives", "dqs": "DQS"}
 
 
-def arm_stress_pose() -> np.ndarray:
-    """``[72]`` axis-angle: left arm raised, elbow bent 110 deg, forearm twisted; knee bent.
+def twist_render_colors(sweep, method: str, num_vertices: int, angle: int = -1) -> np.ndarray:
+    """``[V]`` radius lost in mm (rest radius minus posed, at least 0) at ``sweep``'s
+    angle ``angle``; zero on the vertices the sweep does not measure."""
+    lost = np.zeros(num_vertices)
+    lost[sweep.vertices] = np.clip(sweep.vertex_rest_mm - sweep.vertex_radius_mm[method][angle],
+                                   0.0, None)  # fmt: skip
+    return lost
 
-    Axes are in the rest frame (the T-pose left arm lies along +X, the body
-    faces +Z): about Z raises the arm in the frontal plane, about Y swings it
-    forward, about X twists it along the bone. The whole arm stays roughly in
-    the frontal plane, so a front view shows shoulder, elbow and twist at once.
+
+def plot_radius_profiles(sweep, method: str, ax: Axes | None = None, *, ylim=None) -> Axes:
+    """Mean cross-section radius along the bone per twist angle, over the rest radius
+    (dashed), for one ``method`` of a :class:`~actionkit.body.evaluate.TwistSweep`."""
+    if ax is None:
+        ax = Figure(layout="constrained").add_subplot()
+    shades = palettes.sequential(len(sweep.angles_deg), lightness=(0.75, 0.35))
+    ax.plot(sweep.centres_cm, sweep.rest_mm, "--", color="0.45", lw=1.6, label="rest pose")
+    for shade, angle, radius in zip(shades, sweep.angles_deg, sweep.radius_mm[method]):
+        ax.plot(sweep.centres_cm, radius, "-", color=shade, lw=2.0, label=f"twist {angle:.0f}°")
+    ax.axvline(0.0, color="0.7", lw=0.8, zorder=0)
+    ax.text(0.4, 2, "elbow", fontsize=8, color="0.4", va="bottom")
+    ratio, _ = sweep.narrowest(method)
+    ax.set_title(f"{METHOD_TITLES[method]}: narrowest {100 * ratio[-1]:.0f}% of rest "
+                 f"at {sweep.angles_deg[-1]:.0f}°", fontsize=10, color=TITLE_COLOR)  # fmt: skip
+    ax.set_xlabel("along the forearm's bone (cm from the elbow)", fontsize=9)
+    ax.set_ylim(ylim if ylim is not None else (0, 1.1 * np.nanmax(sweep.rest_mm)))
+    ax.tick_params(labelsize=8)
+    ax.spines[["top", "right"]].set_visible(False)
+    return ax
+
+
+def draw_pose_blend_shapes(fig: Figure, sweep=None, window=(460, 230), view=(0.0, 35.0),
+                           model=None) -> Figure:  # fmt: skip
+    """The candy wrapper on the real body: the left forearm twisted about its bone.
+
+    Top: the arm at the sweep's largest twist, skinned three ways, coloured by how much
+    radius each vertex lost. Bottom: the radius along the bone for every twist angle.
+    ``sweep`` defaults to :func:`~actionkit.body.evaluate.twist_sweep` at 90, 135 and
+    180 degrees (the notebook passes one measured with the student's radius function).
     """
-    pose = np.zeros((24, 3))
-    j = SMPL_JOINT_NAMES.index
-    pose[j("left_shoulder")] = [0.0, -0.35, 0.45]  # up ~25 deg, forward ~20 deg
-    # forearm folds up 110 deg ("flexing") and twists 60 deg about its own axis
-    pose[j("left_elbow")] = [np.radians(60), 0.0, np.radians(110)]
-    pose[j("left_knee")] = [np.radians(80), 0.0, 0.0]  # shin swings back
-    return pose.reshape(-1).astype(np.float32)
-
-
-def skinning_comparison(model, pose) -> dict[str, np.ndarray]:
-    """Posed template vertices by three skinning methods, with the posed joints.
-
-    Returns ``{"lbs", "lbs_blend", "dqs": [V, 3], "joints": [24, 3]}``: plain LBS
-    (posedirs zeroed), the model's LBS + pose blend shapes, and dual-quaternion
-    skinning of the template with the same joint transforms (the fit's target).
-    """
-    import jax.numpy as jnp
-
-    from ..body.kinematics import forward_kinematics
-    from ..body.rotations import axis_angle_to_matrix
-    from ..body.skinning import dual_quaternion_skinning
-    from ..body.smpl import regress_joints, skinning_transforms, smpl_forward
-
-    pose = jnp.asarray(pose, model.dtype)
-    rotations = axis_angle_to_matrix(pose.reshape(model.num_joints, 3))
-    rest = regress_joints(model.J_regressor, model.v_template)
-    G = forward_kinematics(rotations, rest, model.parents)
-    A = skinning_transforms(G, rest)
-    plain = dataclasses.replace(model, posedirs=jnp.zeros_like(model.posedirs))
-    return {
-        "lbs": _np(smpl_forward(plain, pose).vertices),
-        "lbs_blend": _np(smpl_forward(model, pose).vertices),
-        "dqs": _np(dual_quaternion_skinning(model.weights, A, model.v_template)),
-        "joints": _np(G[:, :3, 3]),
-    }
-
-
-def draw_pose_blend_shapes(fig: Figure, window=(420, 400), view=(15.0, 10.0)) -> Figure:
-    """Three zoomed renders of the left arm, coloured by distance to DQS in mm, one scale."""
+    from ..body.evaluate import METHODS, bone_axis, skinnings, twist_pose, twist_sweep
     from ..viz.render import render_mesh
 
-    model = _body()
+    model = _body() if model is None else model
+    sweep = twist_sweep(model) if sweep is None else sweep
     faces = np.asarray(model.faces)
-    out = skinning_comparison(model, arm_stress_pose())
-    # the arm region: vertices whose dominant joint is on the left arm chain
-    arm_ids = [SMPL_JOINT_NAMES.index(n) for n in ARM_JOINTS]
-    region = np.isin(np.argmax(_np(model.weights), axis=1), arm_ids)
-    box = _box(out["joints"][arm_ids], pad=0.2)
-    dist = {k: 1000 * np.linalg.norm(out[k] - out["dqs"], axis=-1) for k in ("lbs", "lbs_blend")}
-    # one colour scale for all panels, set by plain LBS's worst arm vertices (99th percentile)
-    vmax = float(np.percentile(dist["lbs"][region], 99))
-    panels = [
-        ("LBS, no pose correctives", out["lbs"], dist["lbs"]),
-        ("LBS + pose blend shapes", out["lbs_blend"], dist["lbs_blend"]),
-        ("DQS, the target", out["dqs"], None),
-    ]
-    axes = fig.subplots(1, len(panels))
-    for ax, (name, v, d) in zip(axes, panels):
-        if d is None:  # the reference itself: zero distance by definition
-            d, stats = np.zeros(model.num_vertices), "the reference: 0 mm"
-        else:
-            stats = f"arm mean {d[region].mean():.1f} mm, max {d[region].max():.0f} mm"
-        colors = palettes.scalar_colors(d, "sequential", vmin=0.0, vmax=vmax)
-        img = render_mesh(v, faces, colors=colors, view=view, window_size=window, bounds=box,
-                          margin=0.02)  # fmt: skip
-        show_image(ax, img, f"{name}\n{stats}")
-    _colorbar(fig, axes, "sequential", 0.0, vmax, "distance to DQS (mm)", location="right")
+    out = skinnings(model, twist_pose(model, sweep.joint, np.radians(sweep.angles_deg[-1])))
+    origin, _ = bone_axis(model, sweep.joint)
+    lo, hi = sweep.centres_cm.min() / 100, sweep.centres_cm.max() / 100
+    box = np.stack([origin + [lo - 0.03, -0.08, -0.08], origin + [hi + 0.03, 0.08, 0.08]])
+    lost = {m: twist_render_colors(sweep, m, model.num_vertices) for m in METHODS}
+    vmax = max(float(lost["lbs"].max()), 1.0)
+    top, bottom = fig.subfigures(2, 1, height_ratios=[0.7, 1.0])
+    top.suptitle(f"the left forearm twisted {sweep.angles_deg[-1]:.0f}° about its bone; "
+                 "colour = radius lost", fontsize=10, color=TITLE_COLOR)  # fmt: skip
+    axes = top.subplots(1, len(METHODS))
+    for ax, m in zip(axes, METHODS):
+        colors = palettes.scalar_colors(lost[m], "sequential", vmin=0.0, vmax=vmax)
+        img = render_mesh(out[m], faces, colors=colors, view=view, window_size=window,
+                          bounds=box, margin=0.02)  # fmt: skip
+        most = f"up to {lost[m].max():.0f} mm lost" if lost[m].max() >= 0.5 else "no radius lost"
+        show_image(ax, img, f"{METHOD_TITLES[m]}: {most}")
+    _colorbar(top, axes, "sequential", 0.0, vmax, "radius lost (mm)", location="right")
+    axes = bottom.subplots(1, len(METHODS), sharey=True)
+    for ax, m in zip(axes, METHODS):
+        plot_radius_profiles(sweep, m, ax)
+    axes[0].set_ylabel("mean cross-section radius (mm)", fontsize=9)
+    axes[0].legend(frameon=False, fontsize=8, loc="lower right")
     return fig
 
 
 @register("body_pose_blend_shapes", title=POSE_BLEND_TITLE)
 def body_pose_blend_shapes(ctx: FigureContext) -> Figure:
-    """Plain LBS vs LBS + pose correctives vs DQS on a stressed left arm."""
+    """Plain LBS vs LBS + pose correctives vs DQS on a forearm twisted 90 to 180 degrees."""
     return draw_pose_blend_shapes(_figure(POSE_BLEND_SIZE, POSE_BLEND_TITLE, fontsize=12))
 
 
 # --- 5. gallery --------------------------------------------------------------------
 
 
-def gallery_bodies(key, num: int = 8, scale: float = GALLERY_POSE_SCALE):
+def gallery_bodies(key, num: int = 8, scale: float = GALLERY_POSE_SCALE, model=None):
     """Random bodies ``[num, V, 3]`` standing on y = 0, and their betas ``[num, S]``.
 
     All randomness comes from ``key``: one split for the shapes, one for the poses.
@@ -317,11 +328,11 @@ def gallery_bodies(key, num: int = 8, scale: float = GALLERY_POSE_SCALE):
     from ..body.fitting import sample_poses
     from ..body.smpl import smpl_forward
 
-    model = _body()
+    model = _body() if model is None else model
     k_shape, k_pose = jax.random.split(key)
     betas = jax.random.normal(k_shape, (num, model.num_betas), model.dtype)
     poses = sample_poses(k_pose, num, scale)
-    v = _np(smpl_forward(model, poses, betas).vertices)
+    v = _np(jax.jit(smpl_forward)(model, poses, betas).vertices)  # one compile, not one per op
     # one shared floor: drop every body onto it, whatever its pose did to its lowest point
     v[..., 1] -= v[..., 1].min(axis=1)[:, None]
     return v, _np(betas)
@@ -343,21 +354,46 @@ def gallery_boxes(verts, pad: float = 0.03) -> np.ndarray:
     return np.stack([lower, upper], axis=1)
 
 
-def draw_gallery(fig: Figure, key, window=(300, 420), view="three_quarter") -> Figure:
-    """2 x 4 renders of random bodies, one scale and one floor, so sizes compare."""
+def plot_betas(betas, ax: Axes | None = None, *, limit: float = 3.0) -> Axes:
+    """One body's betas as bars (``beta_1`` left), on a fixed ``[-limit, limit]`` scale."""
+    if ax is None:
+        ax = Figure(layout="constrained").add_subplot()
+    betas = _np(betas)
+    k = np.arange(1, len(betas) + 1)
+    ax.bar(k, betas, color=np.where(betas >= 0, "#c6907a", "#7a9cc6"), width=0.75)
+    ax.axhline(0.0, color="0.4", lw=0.6)
+    ax.set_ylim(-limit, limit)
+    ax.set_xticks(k, [str(i) for i in k], fontsize=6.5)
+    ax.set_yticks([-2, 0, 2], ["-2", "0", "2"], fontsize=6.5)
+    ax.tick_params(length=2, pad=1)
+    ax.set_xlabel("β index", fontsize=7, labelpad=1)
+    ax.spines[["top", "right"]].set_visible(False)
+    return ax
+
+
+def draw_gallery(fig: Figure, key, num: int = 8, ncols: int = 4, window=(300, 420),
+                 view="three_quarter", model=None) -> Figure:  # fmt: skip
+    """Random bodies on one scale and one floor, each over a bar chart of all its betas
+    and titled with its stature (height standing in the T-pose, not posed)."""
+    from ..body.evaluate import statures
     from ..viz.render import render_mesh
 
-    faces = np.asarray(_body().faces)
-    verts, betas = gallery_bodies(key)
-    axes = fig.subplots(2, 4).ravel()
-    for ax, v, b, box in zip(axes, verts, betas, gallery_boxes(verts)):
+    model = _body() if model is None else model
+    faces = np.asarray(model.faces)
+    verts, betas = gallery_bodies(key, num, model=model)
+    heights = statures(model, betas)
+    nrows = -(-num // ncols)
+    grid = fig.add_gridspec(2 * nrows, ncols, height_ratios=[4.0, 1.0] * nrows)
+    for i, (v, b, box) in enumerate(zip(verts, betas, gallery_boxes(verts))):
+        r, c = divmod(i, ncols)
         img = render_mesh(v, faces, view=view, window_size=window, bounds=box, floor=0.0,
                           margin=0.01)  # fmt: skip
-        show_image(ax, img, rf"$\beta_1$ = {b[0]:+.2f}, height {100 * np.ptp(v[:, 1]):.0f} cm")
+        show_image(fig.add_subplot(grid[2 * r, c]), img, f"stature {100 * heights[i]:.0f} cm")
+        plot_betas(b, fig.add_subplot(grid[2 * r + 1, c]))
     return fig
 
 
 @register("body_gallery", title=GALLERY_TITLE)
 def body_gallery(ctx: FigureContext) -> Figure:
-    """Eight bodies with random shapes and poses drawn from ``ctx.key``."""
+    """Eight bodies with random shapes and poses drawn from ``ctx.key``, betas shown."""
     return draw_gallery(_figure(GALLERY_SIZE, GALLERY_TITLE, fontsize=12), ctx.key)
