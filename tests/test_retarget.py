@@ -10,6 +10,7 @@ from actionkit.body.makehuman.build import load_body
 from actionkit.body.skeleton import NUM_JOINTS, SMPL_JOINT_NAMES
 from actionkit.body.smpl import smpl_forward
 from actionkit.motion import cmu
+from actionkit.motion import retarget as retarget_module
 from actionkit.motion.retarget import RetargetConfig, retarget, unwrap_axis_angle
 
 HAVE_CMU = (cmu.CMU_DIR / "MANIFEST.csv").exists()
@@ -132,3 +133,55 @@ def test_packaged_dataset():
     for betas in by_subject.values():
         np.testing.assert_array_equal(betas[0], betas[-1])
     assert "mocap.cs.cmu.edu" in (cmu.DATA_DIR / "LICENSE_PROVENANCE.md").read_text()
+
+
+# --- watching a fit and scoring any fit (notebook 02 runs one live) ---------------------------
+
+WATCH = RetargetConfig(root_steps=10, steps=20, chunk=10, min_bucket=16)
+
+
+@pytest.fixture(scope="module")
+def watched_fit(body):
+    t = jnp.linspace(0.0, 1.0, 12)[:, None]
+    pose = jnp.zeros((12, 72)).at[:, 3 * 4].set(0.5 * t[:, 0]).at[:, 3 * 19 + 1].set(0.6)
+    transl = jnp.concatenate([t, 0.9 + 0.0 * t, 0.0 * t], axis=1)
+    target = np.asarray(smpl_forward(body, pose, jnp.zeros(10), transl).joints)
+    calls = []
+    fit = retarget(target, body, config=WATCH, progress=False,
+                   callback=lambda **kw: calls.append(kw))  # fmt: skip
+    return target, fit, calls
+
+
+def test_callback_sees_every_chunk_and_the_terms_add_up(watched_fit):
+    _, (_, _, _, report), calls = watched_fit
+    assert [(c["stage"], c["step"]) for c in calls] == [(2, 10), (3, 10), (3, 20)]
+    weights = WATCH.term_weights()
+    for c in calls:
+        assert set(c["terms"]) == set(weights)
+        total = sum(weights[k] * v for k, v in c["terms"].items())
+        assert_close(total, c["loss"], scale=c["loss"], ulps=64, dtype=np.float32)  # six terms
+    assert calls[-1]["loss"] == report["final_loss"] and calls[-1]["terms"] == report["terms"]
+
+
+def test_evaluate_fit_scores_a_fit_as_retarget_does(watched_fit, body):
+    target, (pose, betas, transl, report), _ = watched_fit
+    scored = retarget_module.evaluate_fit(target, pose, betas, transl, body, config=WATCH)
+    why = "the fit's parameters come back as float32, the pose as canonical axis-angle"
+    assert_near(scored["loss"], report["final_loss"], atol=1e-3 * report["final_loss"], why=why)
+    assert_near(scored["mean_mm"], report["mean_mm"], atol=0.01, why=why)
+    assert set(scored["terms"]) == set(WATCH.term_weights())
+
+
+def test_evaluate_fit_unwraps_a_root_that_turns_past_pi(body):
+    turn = np.linspace(0.0, 3 * np.pi, 16)  # one and a half turns about y
+    continuous = np.zeros((16, 72))
+    continuous[:, 1] = turn
+    canonical = retarget_module.canonical_axis_angle(continuous.reshape(16, 24, 3)).reshape(16, 72)
+    assert np.abs(np.diff(canonical[:, 1])).max() > np.pi  # stored poses jump by 2 pi
+    transl = np.zeros((16, 3))
+    target = np.asarray(smpl_forward(body, jnp.asarray(continuous, jnp.float32), jnp.zeros(10),
+                                     jnp.asarray(transl, jnp.float32)).joints)  # fmt: skip
+    a = retarget_module.evaluate_fit(target, continuous, np.zeros(10), transl, body)
+    b = retarget_module.evaluate_fit(target, canonical, np.zeros(10), transl, body)
+    assert_near(b["terms"]["smooth"], a["terms"]["smooth"], atol=1e-4,
+                why="the same rotations, made continuous again (float32 round trip)")  # fmt: skip

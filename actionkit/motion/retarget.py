@@ -30,6 +30,9 @@ Stages: (1) the root orientation is initialised per frame in closed form
 (Kabsch on the torso joints); (2) root orientation, translation and shape are
 refined with the limbs held in the T-pose; (3) everything is fitted together.
 Frames are padded to a power-of-two bucket so one compilation serves many clips.
+A ``callback`` sees the loss terms after every chunk of steps, and
+:func:`evaluate_fit` computes them for any fit (the packaged clips included), so a
+fit can be watched and compared term by term.
 
 Taught in ``notebooks/02_motion_data.ipynb``.
 """
@@ -38,6 +41,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+from collections.abc import Callable
 
 import jax
 import jax.numpy as jnp
@@ -80,6 +84,13 @@ class RetargetConfig:
     chunk: int = 25  # optimiser steps per jitted call (one tqdm update)
     min_bucket: int = 64
 
+    def term_weights(self) -> dict[str, float]:
+        """The weight of each term of :func:`retarget_loss` (its ``terms`` keys): the loss is
+        ``sum(weight[k] * terms[k])``."""
+        return {"data": 1.0, "smooth": self.smooth, "pose_prior": self.pose_prior,
+                "shape_prior": self.shape_prior, "limit": self.limit,
+                "direction": self.direction}  # fmt: skip
+
 
 class RetargetReport(dict):
     """Errors of a fit in mm: ``per_joint_mean_mm``/``per_joint_max_mm`` (name -> mm),
@@ -100,6 +111,17 @@ def posed_joints(j0, dirs, params, parents):
     rot = axis_angle_to_matrix(params["pose"])  # [T, 24, 3, 3]
     world = forward_kinematics(rot, rest, parents)  # [T, 24, 4, 4]
     return world[..., :3, 3] + params["transl"][:, None, :]
+
+
+def _canonical(rotvec):
+    return matrix_to_axis_angle(axis_angle_to_matrix(rotvec))
+
+
+# Run eagerly, JAX compiles each operation of these the first time it meets a shape:
+# seconds for one short clip. Jitted, each is one compilation (the same numbers, to the
+# last float32 bit or so: XLA may fuse the operations differently).
+_matrix_to_axis_angle = jax.jit(matrix_to_axis_angle)
+_canonical_jit = jax.jit(_canonical)
 
 
 def retarget_loss(params, batch, j0, dirs, parents, cfg: RetargetConfig):
@@ -147,9 +169,24 @@ def retarget_loss(params, batch, j0, dirs, parents, cfg: RetargetConfig):
     return loss, terms
 
 
-@functools.partial(jax.jit, static_argnames=("parents", "cfg", "num_steps", "free"))
-def _run(params, opt_state, batch, j0, dirs, *, parents, cfg, num_steps, free):
-    """``num_steps`` Adam steps; ``free`` names the parameter groups that move."""
+def _free_mask(free, dtype) -> dict:
+    """1 where a parameter moves, 0 where it is held: ``free`` names the groups that move
+    ("pose" the root orientation, "body" the other joints, "transl", "betas")."""
+    root = 1.0 if "pose" in free else 0.0
+    body = 1.0 if "pose" in free and "body" in free else 0.0
+    pose = [root] + [body] * (NUM_JOINTS - 1)
+    return {"pose": jnp.asarray(pose, dtype)[None, :, None],  # [1, 24, 1] for [T, 24, 3]
+            "transl": jnp.full((1, 1), float("transl" in free), dtype),  # for [T, 3]
+            "betas": jnp.full((1,), float("betas" in free), dtype)}  # fmt: skip
+
+
+@functools.partial(jax.jit, static_argnames=("parents", "cfg", "num_steps"))
+def _run(params, opt_state, batch, j0, dirs, mask, *, parents, cfg, num_steps):
+    """``num_steps`` Adam steps; gradients times ``mask`` (:func:`_free_mask`), so held
+    parameters get zero gradients. The mask is an argument, not a static choice, so every
+    stage runs the same compiled loop. Returns the parameters, optimiser state, loss and
+    terms, and what :func:`retarget` reports at the end (the posed joints and the pose as
+    canonical axis-angle), computed here so the report needs no compilation of its own."""
     opt = optax.adam(cfg.learning_rate)
 
     def step(_, carry):
@@ -157,15 +194,14 @@ def _run(params, opt_state, batch, j0, dirs, *, parents, cfg, num_steps, free):
         (loss, _), grads = jax.value_and_grad(retarget_loss, has_aux=True)(
             params, batch, j0, dirs, parents, cfg
         )
-        grads = {k: (g if k in free else jnp.zeros_like(g)) for k, g in grads.items()}
-        if "pose" in free and "body" not in free:  # root orientation only
-            grads["pose"] = grads["pose"].at[:, 1:].set(0.0)
+        grads = jax.tree.map(lambda g, m: g * m, grads, mask)
         updates, opt_state = opt.update(grads, opt_state, params)
         return optax.apply_updates(params, updates), opt_state
 
     params, opt_state = jax.lax.fori_loop(0, num_steps, step, (params, opt_state))
     loss, terms = retarget_loss(params, batch, j0, dirs, parents, cfg)
-    return params, opt_state, loss, terms
+    joints = posed_joints(j0, dirs, params, parents)
+    return params, opt_state, loss, terms, joints, _canonical(params["pose"])
 
 
 def kabsch(source, target):
@@ -203,7 +239,7 @@ def unwrap_axis_angle(rotvec):
 
 def canonical_axis_angle(rotvec):
     """Rotation vectors with angle in ``[0, pi]`` (same rotations). ``[..., 3]``."""
-    return np.asarray(matrix_to_axis_angle(axis_angle_to_matrix(jnp.asarray(rotvec))))
+    return np.asarray(_canonical_jit(jnp.asarray(rotvec)))
 
 
 def _bucket(num: int, minimum: int) -> int:
@@ -223,6 +259,7 @@ def retarget(
     smooth: float | None = None,
     config: RetargetConfig = RetargetConfig(),
     progress: bool = True,
+    callback: Callable[..., None] | None = None,
 ):
     """Fit SMPL shape, pose and translation to joint trajectories.
 
@@ -238,6 +275,10 @@ def retarget(
         sharing one shape (no smoothness across them). Default: one segment.
       steps, smooth: override ``config.steps`` / ``config.smooth``.
       progress: show a tqdm bar.
+      callback: called after every ``config.chunk`` steps as ``callback(stage=, step=,
+        loss=, terms=)``: the stage (2: root, translation and shape; 3: everything, as
+        numbered above), the steps done in that stage, the total loss and the unweighted
+        terms (``{name: float}``, weights in :meth:`RetargetConfig.term_weights`).
     Returns:
       ``(pose [T, 72], betas [S], transl [T, 3], report)``: float32 NumPy arrays,
       pose as canonical axis-angle (angles in ``[0, pi]``), and a
@@ -261,7 +302,7 @@ def retarget(
     # stage 1, closed form: root orientation from the torso, translation from the pelvis
     rest = np.asarray(j0 + jnp.einsum("jcs,s->jc", dirs, jnp.asarray(betas0, j0.dtype)))
     rot = kabsch(rest[_TORSO], target[:, _TORSO])  # [T, 3, 3]
-    root = unwrap_axis_angle(np.asarray(matrix_to_axis_angle(jnp.asarray(rot))))
+    root = unwrap_axis_angle(np.asarray(_matrix_to_axis_angle(jnp.asarray(rot))))
     transl = target[:, 0] - np.einsum("tab,b->ta", rot, rest[0])
 
     # pad to a bucket: padded frames repeat the last one and carry no weight
@@ -291,18 +332,22 @@ def retarget(
     ]
     bar = tqdm(total=sum(s for _, s in stages), desc=f"retarget {num_frames} frames",
                disable=not progress, leave=False)  # fmt: skip
-    for free, num in stages:
+    for stage, (free, num) in enumerate(stages, start=2):
         opt_state = optax.adam(cfg.learning_rate).init(params)  # fresh moments per stage
+        mask = _free_mask(free, dtype)
         for done in range(0, num, cfg.chunk):
             n = min(cfg.chunk, num - done)
-            params, opt_state, loss, terms = _run(
-                params, opt_state, batch, j0, dirs, parents=parents, cfg=cfg, num_steps=n, free=free
+            params, opt_state, loss, terms, joints, canonical = _run(
+                params, opt_state, batch, j0, dirs, mask, parents=parents, cfg=cfg, num_steps=n
             )
             bar.update(n)
             bar.set_postfix(loss=f"{float(loss):.3g}")
+            if callback is not None:
+                callback(stage=stage, step=done + n, loss=float(loss),
+                         terms={k: float(v) for k, v in terms.items()})  # fmt: skip
     bar.close()
 
-    joints = np.asarray(posed_joints(j0, dirs, params, parents))[:num_frames]
+    joints = np.asarray(joints)[:num_frames]
     err = np.linalg.norm(joints - target, axis=-1) * 1000.0  # [T, 24] mm
     used = [j for j in range(NUM_JOINTS) if weights[j] > 0]
     report = RetargetReport(
@@ -314,10 +359,56 @@ def retarget(
         final_loss=float(loss),
         terms={k: float(v) for k, v in terms.items()},
     )
-    pose_out = canonical_axis_angle(np.asarray(params["pose"])[:num_frames])
+    pose_out = np.asarray(canonical)[:num_frames]
     return (
         pose_out.reshape(num_frames, 3 * NUM_JOINTS).astype(np.float32),
         np.asarray(params["betas"], np.float32),
         np.asarray(params["transl"])[:num_frames].astype(np.float32),
         report,
     )
+
+
+@functools.partial(jax.jit, static_argnames=("parents", "cfg"))
+def _evaluate(params, batch, j0, dirs, *, parents, cfg):
+    loss, terms = retarget_loss(params, batch, j0, dirs, parents, cfg)
+    joints = posed_joints(j0, dirs, params, parents)
+    return loss, terms, jnp.linalg.norm(joints - batch["target"], axis=-1)  # [T, 24] metres
+
+
+def evaluate_fit(target_joints, pose, betas, transl, model: SMPLModel, *, weights=None,
+                 config: RetargetConfig = RetargetConfig()) -> dict:  # fmt: skip
+    """The loss terms of a fit, as :func:`retarget` reports them, for any parameters.
+
+    Each joint's rotation vectors are first made continuous in time
+    (:func:`unwrap_axis_angle`: stored poses are canonical, angles in ``[0, pi]``, so a root
+    that turns past pi would otherwise jump by 2 pi and count as rough).
+
+    Args:
+      target_joints: ``[T, 24, 3]`` SMPL-joint targets, metres (one segment).
+      pose, betas, transl: ``[T, 72]``, ``[S]``, ``[T, 3]``: a fit (e.g. a packaged clip's).
+      model: the body the fit is posed on.
+      weights: ``[24]`` per-joint data weights (default 1).
+      config: the term weights (:meth:`RetargetConfig.term_weights`).
+    Returns:
+      ``{"loss": float, "terms": {name: float}, "mean_mm": float}``: the weighted loss, its
+      unweighted terms and the mean joint error in mm over joints with weight > 0.
+    """
+    target = np.asarray(target_joints, np.float64)
+    num_frames = len(target)
+    if target.shape[1:] != (NUM_JOINTS, 3) or np.shape(pose) != (num_frames, 3 * NUM_JOINTS):
+        raise ValueError(f"expected target [T, 24, 3] and pose [T, 72], got {target.shape} and "
+                         f"{np.shape(pose)}")  # fmt: skip
+    weights = np.ones(NUM_JOINTS) if weights is None else np.asarray(weights, np.float64)
+    pose = np.asarray(pose, np.float64).reshape(num_frames, NUM_JOINTS, 3)
+    pose = np.stack([unwrap_axis_angle(pose[:, j]) for j in range(NUM_JOINTS)], axis=1)
+    j0, dirs = joint_model(model)
+    dtype = j0.dtype
+    params = {"pose": jnp.asarray(pose, dtype),
+              "transl": jnp.asarray(transl, dtype), "betas": jnp.asarray(betas, dtype)}  # fmt: skip
+    ones = jnp.ones(num_frames, dtype)
+    batch = {"target": jnp.asarray(target, dtype), "weight": jnp.asarray(weights, dtype),
+             "valid": ones, "link": ones[1:]}  # fmt: skip
+    loss, terms, err = _evaluate(params, batch, j0, dirs, parents=tuple(model.parents), cfg=config)
+    used = weights > 0
+    return {"loss": float(loss), "terms": {k: float(v) for k, v in terms.items()},
+            "mean_mm": float(np.asarray(err)[:, used].mean() * 1000.0)}  # fmt: skip

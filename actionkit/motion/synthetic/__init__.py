@@ -22,9 +22,11 @@ Conventions, stated once:
   height above the floor (so the rest pose stands exactly on the floor); jump
   and run add a flight height on top.
 - Camera: weak perspective ``(s, tx, ty)``, looking along -Z from +Z;
-  ``keypoints2d = s * X[:, :2] + (tx, ty)``, normalised image coordinates in
-  about ``[-1, 1]`` with **+x right and +y up** (not pixel rows). Hidden
-  keypoints keep their noise-free projection; mask them with ``visibility``.
+  ``keypoints2d = s * (X[:, :2] + (tx, ty))``: translate by ``(tx, ty)`` in metres,
+  then scale (the one convention, :mod:`actionkit.motion.camera`), to normalised
+  image coordinates in about ``[-1, 1]`` with **+x right and +y up** (not pixel
+  rows). Hidden keypoints keep their noise-free projection; mask them with
+  ``visibility``.
 
 Per subject (:class:`SubjectStyle`): betas, tempo, amplitude, handedness. Per
 trial (from the key): phase offset or start jitter, amplitude and tempo jitter,
