@@ -101,9 +101,22 @@ def cmu_dir(path=None) -> Path:
 
 
 CMU_DIR = cmu_dir()
-# one clip ships with the kit (same licence), so notebook 02 can read a real BVH
-# file on a machine that has only the repository
-SAMPLE_BVH = DATA_DIR / "bvh" / "walk_02_01.bvh"
+# a few clips ship with the kit (same licence), so notebook 02 runs on a machine that has
+# only the repository: the clip's name in the CMU folder -> its file in data/cmu/bvh
+SAMPLES = {
+    "walk/02_01.bvh": "walk_02_01.bvh",  # a walk: the BVH walkthrough, the live retargeting
+    "jump/02_04.bvh": "jump_02_04.bvh",  # a jump with a true 120 fps header
+    "jump/16_01_cmunames.bvh": "jump_16_01_cmunames.bvh",  # ASF names, header says 30 fps
+    "jump/16_02_cmunames.bvh": "jump_16_02_cmunames.bvh",
+}
+SAMPLE_BVH = DATA_DIR / "bvh" / SAMPLES["walk/02_01.bvh"]
+
+
+def sample_bvh(name: str) -> Path:
+    """The packaged copy of CMU clip ``name`` (e.g. ``"jump/02_04.bvh"``, see :data:`SAMPLES`)."""
+    if name not in SAMPLES:
+        raise ValueError(f"name: expected one of {sorted(SAMPLES)}, got {name!r}")
+    return DATA_DIR / "bvh" / SAMPLES[name]
 
 
 def read_manifest(root=None) -> list[dict]:
@@ -117,10 +130,23 @@ def _row(path_row, root) -> dict:
         return path_row
     rel = Path(path_row)
     rel = rel.relative_to(cmu_dir(root)) if rel.is_absolute() else rel
-    for row in read_manifest(root):
-        if row["file"] == rel.as_posix():
-            return row
-    raise KeyError(f"{path_row}: not in {cmu_dir(root) / 'MANIFEST.csv'}")
+    folder = cmu_dir(root)
+    if not (folder / "MANIFEST.csv").exists() and rel.as_posix() in SAMPLES:
+        folder = DATA_DIR / "bvh"  # only the repository: the shipped samples' own rows
+    with open(folder / ("MANIFEST.csv" if folder == cmu_dir(root) else "SAMPLES.csv"),
+              newline="") as fh:  # fmt: skip
+        for row in csv.DictReader(fh):
+            if row["file"] == rel.as_posix():
+                return row
+    raise KeyError(f"{path_row}: not in {folder}")
+
+
+def _clip_path(row, root) -> Path:
+    """The BVH file of a manifest row: in the CMU folder, or the shipped sample copy."""
+    path = cmu_dir(root) / row["file"]
+    if not path.exists() and row["file"] in SAMPLES:
+        return sample_bvh(row["file"])
+    return path
 
 
 def smpl_mixing(joint_names) -> np.ndarray:
@@ -157,7 +183,7 @@ def load_cmu_joints(path_row, root=None) -> np.ndarray:
     rate is 120 fps whatever the header says.
     """
     row = _row(path_row, root)
-    motion = read_bvh(cmu_dir(root) / row["file"])
+    motion = read_bvh(_clip_path(row, root))
     positions = bvh_positions(motion, scale=SCALE)  # [T, B, 3]
     if "frame 0 is a synthetic T-pose" in row.get("note", ""):
         positions = positions[1:]
@@ -246,10 +272,13 @@ def licence_text(root=None) -> str:
         "onto the actionkit SMPL body (30 fps, one shape per subject) by "
         "`actionkit.motion.cmu.build_cmu_dataset`; errors per clip in `MANIFEST.json`.\n"
         f"{ACKNOWLEDGEMENT}\n"
-        "\n## 6. The sample BVH file\n`bvh/walk_02_01.bvh` is an unmodified copy of "
-        "`walk/02_01.bvh` (CMU subject 2, trial 1, cgspeed BVH conversion; sha256 "
-        "b2558c5701c98f3382ae242860eebcecfce817fa53ca879bfea753a36390d2bc), shipped so that "
-        "notebook 02 can read a real BVH file without the full clip folder.\n"
+        "\n## 6. The sample BVH files\nThese clips are unmodified copies, shipped so that "
+        "notebook 02 runs without the full clip folder:\n"
+        + "".join(
+            f"- `bvh/{file}` is `{name}` (sha256 "
+            f"{hashlib.sha256((DATA_DIR / 'bvh' / file).read_bytes()).hexdigest()})\n"
+            for name, file in SAMPLES.items()
+        )
     )
 
 
