@@ -240,3 +240,20 @@ def test_matplotlib_fallback_notice_once(body, monkeypatch, capsys):
     lines = [ln for ln in capsys.readouterr().out.splitlines() if "matplotlib" in ln]
     assert lines == [f"3D view: {render.BACKEND_ENV}=matplotlib; drawing with matplotlib instead"]
     assert view.image.shape == (80, 60, 3) and (view.image < 200).any()  # a body was drawn
+
+
+def test_player_follows_a_walker_so_it_stays_large(body):
+    viewer.set_viewer_mode("interactive")
+    walker = _clip("walk", "walk", 4, num_frames=12)
+    walker.transl[:, 2] = np.linspace(0, 4.0, 12)  # four metres forward
+
+    def body_height_px(player):
+        img = player.seek(11).astype(int)
+        rows = np.flatnonzero((np.abs(img - img[0, 0]).sum(-1) > 30).any(1))
+        return rows.max() - rows.min()
+
+    follow = viewer.MotionPlayer(body, walker, window_size=SIZE)
+    whole = viewer.MotionPlayer(body, walker, window_size=SIZE, follow=False)
+    assert follow.frame_box.radius < whole.frame_box.radius  # the scale fits the body only
+    assert body_height_px(follow) > 1.5 * body_height_px(whole)
+    assert_close(follow.vertices, whole.vertices)  # the same bodies, seen closer

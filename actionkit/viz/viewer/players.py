@@ -6,6 +6,8 @@ notebooks.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from .. import render
@@ -22,15 +24,19 @@ class MotionPlayer(_Viewport):
       clips: one :class:`~actionkit.motion.clip.MotionClip` or a list.
       fps: playback rate (default: the clip's).
       window_size, view: as in :class:`BodyView` (default view from the body's right side).
+      follow: the camera follows the pelvis over the ground (default), so a walk or a
+        run stays large in the view; ``False`` frames the whole path instead, so the
+        body is seen travelling (and small, for a long walk).
 
     Each clip's bodies are computed once (``[T, V, 3]``, cached) and every frame is
-    rendered with one camera scale that fits the whole clip. Attributes:
+    rendered with one camera scale for the whole clip. Attributes:
     ``clip`` (the current one), ``frame`` (its index), ``vertices [V, 3]`` and
     ``image [H, W, 3]`` of that frame.
     """
 
     def __init__(self, model, clips, *, fps=None, window_size=(360, 480), view=(-60.0, 10.0),
-                 show_joints: bool = False):  # fmt: skip
+                 show_joints: bool = False, follow: bool = True):  # fmt: skip
+        self.follow = bool(follow)
         self._setup_camera(model, window_size, view)
         self.clips = [clips] if hasattr(clips, "pose") else list(clips)
         if not self.clips:
@@ -45,8 +51,15 @@ class MotionPlayer(_Viewport):
         """(vertices ``[T, V, 3]``, joints ``[T, 24, 3]``, Frame) of clip ``index``, cached."""
         if index not in self._cache:
             v, j = clip_vertices(self.model, self.clips[index])
-            self._cache[index] = (v, j, Frame.around(v, pad=0.05))
+            # following: the scale fits the body around its own pelvis, not the whole path
+            fitted = v - self._ground(j)[:, None] if self.follow else v
+            self._cache[index] = (v, j, Frame.around(fitted, pad=0.05))
         return self._cache[index]
+
+    @staticmethod
+    def _ground(joints) -> np.ndarray:
+        """``[..., 3]`` the pelvis over the ground (its x and z; y kept at 0)."""
+        return np.asarray(joints)[..., 0, :] * np.array([1.0, 0.0, 1.0])
 
     @property
     def num_frames(self) -> int:
@@ -81,7 +94,10 @@ class MotionPlayer(_Viewport):
         return self.image
 
     def _redraw(self) -> None:
-        self.image = self._render(self.vertices, self.joints, self.frame_box)
+        box = self.frame_box
+        if self.follow:
+            box = dataclasses.replace(box, center=box.center + self._ground(self.joints))
+        self.image = self._render(self.vertices, self.joints, box)
         self._push(0, self.image)
 
     def _transport(self, num_frames: int, fps: float):
