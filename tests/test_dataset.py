@@ -130,6 +130,20 @@ def test_split_by_subject(dataset):
         dataset.split("S1")
 
 
+def test_split_by_a_plan(dataset, clips):
+    from actionkit.motion.splits import cmu_plan
+
+    plan = cmu_plan(clips)  # walk, wave: by clip (train, test); jump, one clip: by time
+    part = dataset.split_by(plan, "validation")
+    assert [c.name for c in part.clips] == ["test/3[30:40]"]
+    assert part.labels == dataset.labels and part.clips[0].num_frames == 10
+    test = ["test/2", "test/3[40:50]", "test/4"]  # in the dataset's order
+    assert [c.name for c in dataset.split_by(plan, "test").clips] == test
+    walks = MotionDataset([c for c in clips if c.action == "walk"])
+    with pytest.raises(ValueError, match="plan puts none of these clips in 'validation'"):
+        walks.split_by(cmu_plan(walks.clips), "validation")
+
+
 def test_iterate_deterministic_by_key(dataset):
     win = dataset.windows(WindowConfig())
     order = lambda key, **kw: np.concatenate(  # noqa: E731

@@ -112,7 +112,8 @@ def test_wrist_lateral_mirrors_for_a_left_handed_wave():
         x[side] = motion_figs.wrist_lateral(clip_joints(body, clip), clip.meta["heading"], side)
     assert x["right"].max() < 0 < x["left"].min()  # the right wrist on the right, and mirrored
     why = "mirrored programs; the angle noise (2 degrees per joint) and sway are not mirrored"
-    assert_near(x["left"].mean(), -x["right"].mean(), atol=0.02, why=why)
+    # over keys 0-11 the means differed by up to 0.04 m, at 90 frames as at 120
+    assert_near(x["left"].mean(), -x["right"].mean(), atol=0.05, why=why)
     assert_near(x["left"], -x["right"], atol=0.1, why=why + ", and add up along the arm")
 
 

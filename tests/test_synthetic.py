@@ -60,7 +60,7 @@ def test_clip_shapes_and_dtypes(clips):
     for action, c in clips.items():
         assert isinstance(c, MotionClip) and c.action == action and c.subject == "S1"
         t = c.num_frames
-        assert t == 90 and c.fps == 30
+        assert t == S.NUM_FRAMES == 120 and c.fps == 30
         assert c.pose.shape == (t, 72) and c.pose.dtype == np.float32
         assert c.betas.shape == (10,) and c.transl.shape == (t, 3)
         assert c.camera.shape == (t, 3) and c.keypoints2d.shape == (t, 24, 2)

@@ -4,8 +4,9 @@ Every motion source (synthetic, CMU, HumanAct12) yields clips; this module turns
 them into what the models eat:
 
 - :class:`MotionDataset` holds clips, a fixed action -> label order and the body
-  model, splits by subject and gives whole-clip arrays (:meth:`~MotionDataset.clip_arrays`,
-  for variable-length models such as ACTOR);
+  model, splits by a dataset's plan (:meth:`~MotionDataset.split_by`, the plans of
+  :mod:`actionkit.motion.splits`) or by subject, and gives whole-clip arrays
+  (:meth:`~MotionDataset.clip_arrays`, for variable-length models such as ACTOR);
 - :meth:`MotionDataset.windows` cuts fixed-length windows (Sun et al.'s protocol:
   15 observed + 30 future frames) into a :class:`WindowIndex`, which assembles
   :class:`Batch` es by index or iterates over them in a key-determined order.
@@ -27,7 +28,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Iterator, Sequence
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import jax
 import numpy as np
@@ -36,6 +37,9 @@ from ..body.skeleton import NUM_JOINTS
 from ..body.smpl import smpl_forward
 from .camera import project_weak_perspective  # re-exported: one convention
 from .clip import MotionClip
+
+if TYPE_CHECKING:
+    from .splits import SplitPlan
 
 DEFAULT_CAMERA = np.array([1.0, 0.0, 0.0], np.float32)  # (s, tx, ty): identity projection
 CHUNK = 128  # frames per smpl_forward call: one fixed shape, so one compile per model
@@ -223,6 +227,20 @@ class MotionDataset:
         keep = [c for c in self.clips if c.subject in subjects]
         if not keep:
             raise ValueError(f"subjects: expected at least one subject, got {sorted(subjects)}")
+        return MotionDataset(keep, self.actions, self._model, _cache=self._cache)
+
+    def split_by(self, plan: SplitPlan, split: str) -> MotionDataset:
+        """The clips ``plan`` puts in ``split`` (``"train"``, ``"validation"`` or
+        ``"test"``), same label order and model: the split every later chapter uses.
+
+        ``plan`` comes from :func:`~actionkit.motion.splits.synthetic_plan` or
+        :func:`~actionkit.motion.splits.cmu_plan` on these clips; a clip it cuts in time
+        comes as the piece of that split (``"cmu/punch/02_05[0:278]"``).
+        """
+        keep = plan.clips(self.clips, split)
+        if not keep:
+            raise ValueError(f"split: the {plan.dataset} plan puts none of these clips in "
+                             f"{split!r}")  # fmt: skip
         return MotionDataset(keep, self.actions, self._model, _cache=self._cache)
 
     def clip_arrays(self, i: int) -> ClipArrays:

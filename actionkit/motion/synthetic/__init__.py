@@ -31,7 +31,11 @@ Conventions, stated once:
 Per subject (:class:`SubjectStyle`): betas, tempo, amplitude, handedness. Per
 trial (from the key): phase offset or start jitter, amplitude and tempo jitter,
 smooth angle noise (sums of slow sinusoids), heading and path curvature, camera.
-Splits are by subject, as in Human3.6M (:data:`SPLITS`).
+Clips are 120 frames (4 s at 30 fps) by default (:data:`NUM_FRAMES`): every later
+experiment's samples fit, ACTOR's longest (100 frames) included, and the slowest
+subject's longest one-shot action (about 3 s) has rest on both sides. Splits are by
+subject, as in Human3.6M (:data:`SPLITS`); :func:`actionkit.motion.splits.synthetic_plan`
+makes them the plan every later chapter uses.
 
 Taught in ``notebooks/02_motion_data.ipynb``.
 
@@ -51,13 +55,13 @@ from __future__ import annotations
 from .actions import ACTIONS, HINGE_LIMIT_DEG, HINGES
 from .angles import REST, REST_SPEC, ankle, arm, elbow, hip, knee, pose_from_euler, trunk
 from .forward import floor_height
-from .generate import generate_clip, generate_dataset
+from .generate import NUM_FRAMES, generate_clip, generate_dataset
 from .observe import DROPOUT, KEYPOINT_NOISE, project
 from .subjects import SPLITS, SUBJECTS, SubjectStyle, sample_subject, split_of
 
 __all__ = [
-    "ACTIONS", "DROPOUT", "HINGES", "HINGE_LIMIT_DEG", "KEYPOINT_NOISE", "REST", "REST_SPEC",
-    "SPLITS", "SUBJECTS", "SubjectStyle", "ankle", "arm", "elbow", "floor_height",
+    "ACTIONS", "DROPOUT", "HINGES", "HINGE_LIMIT_DEG", "KEYPOINT_NOISE", "NUM_FRAMES", "REST",
+    "REST_SPEC", "SPLITS", "SUBJECTS", "SubjectStyle", "ankle", "arm", "elbow", "floor_height",
     "generate_clip", "generate_dataset", "hip", "knee", "pose_from_euler", "project",
     "sample_subject", "split_of", "trunk",
 ]  # fmt: skip

@@ -3,6 +3,10 @@ adds trial noise, puts the body on a root path with its feet on the floor and
 observes it; :func:`generate_dataset` makes every subject x action x trial, each
 clip's key folded in from names, so adding one leaves the others unchanged
 (taught in ``notebooks/02_motion_data.ipynb``).
+
+Clips are :data:`NUM_FRAMES` = 120 frames (4 s at 30 fps) by default: long enough for
+every later experiment's samples (:data:`actionkit.motion.splits.EXPERIMENTS`), up to
+ACTOR's longest duration, 100 frames, which the 90-frame clips used to miss.
 """
 
 from __future__ import annotations
@@ -26,10 +30,11 @@ from .noise import _slow_noise
 from .observe import _observe
 from .subjects import SUBJECTS, SubjectStyle, sample_subject
 
+NUM_FRAMES = 120  # 4 s: a 100-frame ACTOR crop with 21 shifts, 76 windows of 15 + 30
 _CONTACTS = [_J[n] for n in ("left_ankle", "right_ankle", "left_foot", "right_foot")]
 
 
-def generate_clip(key, action: str, subject: SubjectStyle, *, num_frames: int = 90,
+def generate_clip(key, action: str, subject: SubjectStyle, *, num_frames: int = NUM_FRAMES,
                   fps: float = 30.0, trial: int = 0, model: SMPLModel | None = None,
                   ) -> MotionClip:  # fmt: skip
     """Generate one labelled clip.
@@ -38,7 +43,8 @@ def generate_clip(key, action: str, subject: SubjectStyle, *, num_frames: int = 
       key: a ``jax.random`` key; everything random comes from it.
       action: one of :data:`ACTIONS`.
       subject: the subject's style (:func:`sample_subject`).
-      num_frames: ``T``; keep it fixed across calls so the jitted pass compiles once.
+      num_frames: ``T`` (default :data:`NUM_FRAMES`, 120); keep it fixed across calls so the
+        jitted pass compiles once.
       fps: frames per second.
       trial: only names the clip (``"synthetic/S1/wave/003"``).
       model: the body (default: the kit's, ``load_body()``).
@@ -156,7 +162,7 @@ def _stable_id(name: str) -> int:
 
 def generate_dataset(key, *, actions: Sequence[str] = ACTIONS,
                      subjects: Sequence[str] = SUBJECTS, trials_per_action: int = 3,
-                     num_frames: int = 90, fps: float = 30.0,
+                     num_frames: int = NUM_FRAMES, fps: float = 30.0,
                      model: SMPLModel | None = None) -> list[MotionClip]:  # fmt: skip
     """All clips for ``subjects x actions x trials``, deterministic by ``key``.
 
