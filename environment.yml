@@ -26,6 +26,7 @@ dependencies:
   - ipykernel>=6.29,<8
   - ipywidgets>=8.1,<9
   - ipyevents>=2.0,<3
+  - scikit-learn>=1.5,<2
   - pip:
       # not packaged on conda-forge under this name: from PyPI
       - fast-simplification>=0.1.7,<0.3
