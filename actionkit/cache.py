@@ -46,8 +46,16 @@ _TREE, _DIGEST = "__tree__", "__sha256__"
 
 
 def default_cache_dir() -> Path:
-    """``$ACTIONKIT_CACHE`` if set, else ``.cache/actionkit`` (relative to the cwd)."""
-    return Path(os.environ.get("ACTIONKIT_CACHE") or ".cache/actionkit")
+    """``$ACTIONKIT_CACHE`` if set; else ``.cache/actionkit`` in the checkout's root when
+    the kit runs from a checkout, so the figures command and every notebook (whatever
+    its folder) share one cache; else ``.cache/actionkit`` in the cwd."""
+    if os.environ.get("ACTIONKIT_CACHE"):
+        return Path(os.environ["ACTIONKIT_CACHE"])
+    from .paths import REPO_ROOT
+
+    if (REPO_ROOT / "pyproject.toml").is_file() and (REPO_ROOT / "notebooks").is_dir():
+        return REPO_ROOT / ".cache" / "actionkit"
+    return Path(".cache/actionkit")
 
 
 class CacheWarning(UserWarning):

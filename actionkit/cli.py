@@ -37,7 +37,7 @@ def _figures_args(p: argparse.ArgumentParser) -> None:
         "--cache",
         default=None,
         metavar="DIR",
-        help="cache folder (default: $ACTIONKIT_CACHE or .cache/actionkit)",
+        help="cache folder (default: $ACTIONKIT_CACHE, else .cache/actionkit in the checkout)",
     )
     p.add_argument("--no-progress", dest="progress", action="store_false", help="no progress bar")
 

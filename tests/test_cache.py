@@ -275,3 +275,14 @@ def test_stale_temporaries_of_a_killed_writer_are_removed(tmp_path):
     live.write_bytes(b"half")
     cache.get_or_compute("m", {}, compute, force=True)
     assert not dead.exists() and live.exists()
+
+
+def test_default_folder_is_the_checkouts_unless_set(monkeypatch, tmp_path):
+    from actionkit.cache import default_cache_dir
+    from actionkit.paths import REPO_ROOT
+
+    monkeypatch.delenv("ACTIONKIT_CACHE", raising=False)
+    monkeypatch.chdir(tmp_path)  # a notebook's kernel runs in its own folder
+    assert default_cache_dir() == REPO_ROOT / ".cache" / "actionkit"
+    monkeypatch.setenv("ACTIONKIT_CACHE", str(tmp_path / "elsewhere"))
+    assert default_cache_dir() == tmp_path / "elsewhere"

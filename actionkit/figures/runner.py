@@ -365,7 +365,7 @@ def make_figures(
       only: ids to draw (default: all). Entries of the other figures in an
         existing manifest are kept.
       force: recompute cached results (``ctx.cache``) instead of reusing them.
-      cache_dir: the cache's folder (default ``$ACTIONKIT_CACHE`` or ``.cache/actionkit``).
+      cache_dir: the cache's folder (default: :func:`actionkit.cache.default_cache_dir`).
       progress: show a progress bar on stderr.
 
     Raises:
