@@ -30,6 +30,7 @@ FIGURE_MODULES: list[str] = [
     "actionkit.figures.rotation_figs",
     "actionkit.figures.body_figs",
     "actionkit.figures.motion_figs",
+    "actionkit.figures.memory_figs",
 ]
 
 DEFAULT_DPI = 150
