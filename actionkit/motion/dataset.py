@@ -16,10 +16,11 @@ they are, and a :class:`Batch` is a NamedTuple, so a pytree). Shapes: ``B``
 windows, ``W = observed + future`` frames, 24 joints, ``S`` betas (10 for every
 source in the kit).
 
-Sources without a camera or 2D keypoints (CMU, HumanAct12) get the default
-weak-perspective camera ``(s, tx, ty) = (1, 0, 0)``, keypoints projected from the
-SMPL joints with it, all joints visible, and ``has_2d = False`` so a loss can
-tell real 2D observations from these stand-ins.
+Sources without a camera or 2D keypoints (the CMU clips as loaded, HumanAct12) get
+the default weak-perspective camera ``(s, tx, ty) = (1, 0, 0)``, keypoints projected
+from the SMPL joints with it, all joints visible, and ``has_2d = False`` so a loss can
+tell real 2D observations from these stand-ins. The CMU clips seen by the synthetic
+camera model (:func:`actionkit.motion.observe.observed_cmu_clips`) have ``has_2d``.
 
 Taught in ``notebooks/02_motion_data.ipynb``.
 """

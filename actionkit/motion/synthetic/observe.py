@@ -30,6 +30,24 @@ def project(camera, joints):
     return project_weak_perspective(joints, camera)
 
 
+MIN_FRAMES_DRAWN = 64  # per-frame draws are made for T rounded up to a power of two >= this
+
+
+def _per_frame(draw, key, *args, shape):
+    """``draw(key, *args, shape)`` as NumPy, for a ``shape`` whose first axis is frames.
+
+    The draw is made with that axis rounded up to a power of two (at least
+    :data:`MIN_FRAMES_DRAWN`) and cut back, so a handful of compiled draws serve every
+    clip length (each new shape costs a compilation, ~0.3 s; the 35 CMU clips have 30
+    lengths). The values are those of the unpadded draw: JAX's (default) partitionable
+    threefry gives each element the bits of its flat index, so a longer first axis only
+    appends elements (the tests check it).
+    """
+    frames = shape[0]
+    drawn = max(MIN_FRAMES_DRAWN, 1 << max(frames - 1, 0).bit_length())
+    return np.asarray(draw(key, *args, (drawn,) + tuple(shape[1:])))[:frames]  # cut in NumPy
+
+
 def _observe(k_cam, k_vis, joints, t, fps):
     """A slowly drifting camera that follows the subject, noisy keypoints, visibility.
 
@@ -62,8 +80,8 @@ def _observe(k_cam, k_vis, joints, t, fps):
     behind = joints[..., 2] < joints[:, _TORSO, 2].mean(1, keepdims=True) - 0.10
     hidden = inside & behind
     hidden[:, _TORSO] = False  # the torso is the occluder, not occluded
-    dropped = np.asarray(jax.random.bernoulli(kd2, DROPOUT, (num_frames, NUM_JOINTS)))
+    dropped = _per_frame(jax.random.bernoulli, kd2, DROPOUT, shape=(num_frames, NUM_JOINTS))
     visible = ~hidden & ~dropped
-    noise = KEYPOINT_NOISE * np.asarray(jax.random.normal(kn, clean.shape))
+    noise = KEYPOINT_NOISE * _per_frame(jax.random.normal, kn, shape=clean.shape)
     keypoints = clean + noise * visible[..., None]
     return camera, keypoints, visible
