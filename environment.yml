@@ -10,6 +10,7 @@ dependencies:
   - scipy>=1.11,<2
   - jax>=0.4.36,<0.11
   - optax>=0.2.3,<0.3
+  - flax>=0.12,<0.13
   - matplotlib-base>=3.8,<4
   - colour-science>=0.4.4,<0.5
   - tqdm>=4.66,<5
