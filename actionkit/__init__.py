@@ -36,7 +36,7 @@ _EXPORTS = {
 _SUBMODULES = {
     "body": "body", "motion": "motion", "viz": "viz", "figures": "figures",
     "cache": "cache", "cli": "cli", "safe_npz": "safe_npz", "safe_pickle": "safe_pickle",
-    "paths": "paths", "memory": "memory", "metrics": "metrics",
+    "paths": "paths", "memory": "memory", "estimate": "estimate", "metrics": "metrics",
     "rotations": "body.rotations", "kinematics": "body.kinematics",
     "skeleton": "body.skeleton", "smpl": "body.smpl", "smpl_io": "body.smpl_io",
     "skinning": "body.skinning", "fitting": "body.fitting", "toy_model": "body.toy_model",
