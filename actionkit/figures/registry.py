@@ -31,6 +31,7 @@ FIGURE_MODULES: list[str] = [
     "actionkit.figures.body_figs",
     "actionkit.figures.motion_figs",
     "actionkit.figures.memory_figs",
+    "actionkit.figures.estimate_figs",
 ]
 
 DEFAULT_DPI = 150

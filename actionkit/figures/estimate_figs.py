@@ -1,0 +1,184 @@
+"""Figures of the 2D-to-3D stage (taught in ``notebooks/04_from_2d_to_3d.ipynb``).
+
+- estimated against true bodies over one test clip of each dataset: the frozen
+  regressor, the refinement and the truth, frame for frame;
+- the error of every LSP joint, both estimators, both datasets' test splits;
+- the pose prior's components drawn as bodies (their means), with their weights.
+
+Everything comes from :func:`actionkit.estimate.results.test_results` and
+:func:`actionkit.estimate.prior.cached_prior` through the figures' cache.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from .registry import FigureContext, register
+from .style import TITLE_COLOR
+
+BODIES_TITLE = "Estimated and true bodies over a test clip: regressor, refinement, truth"
+JOINTS_TITLE = "PA-MPJPE per joint on the test splits: the regressor and the refinement"
+PRIOR_TITLE = "The pose prior: the mean pose of each of its 8 components, and its weight"
+SHOWN_CLIP = {"synthetic": "kick", "cmu": "jump"}  # an action that moves the whole body
+METHOD_COLORS = {"regressor": "#a5503b", "refinement": "#3b6ea5", "mean_pose": "0.6"}
+
+
+def _posed(model, pose, betas) -> np.ndarray:
+    """``[T, V, 3]`` vertices of poses ``[T, 72]`` with betas ``[T, B]``, at the origin."""
+    from types import SimpleNamespace
+
+    from ..viz.viewer import clip_vertices
+
+    t = len(pose)
+    frames = SimpleNamespace(pose=np.asarray(pose, np.float32), num_frames=t,
+                             betas=np.asarray(betas, np.float32).mean(0),
+                             transl=np.zeros((t, 3), np.float32))  # fmt: skip
+    return clip_vertices(model, frames)[0]
+
+
+def shown_clip(results: dict, dataset: str) -> int:
+    """The index in ``results["clips"]`` of the clip the bodies figure shows."""
+    names = results["clips"]
+    action = SHOWN_CLIP[dataset]
+    return next((i for i, n in enumerate(names) if f"/{action}/" in n), 0)
+
+
+def draw_bodies(fig: Figure, model, results: dict, clip, index: int, *, frames: int = 5,
+                window=(150, 210)) -> Figure:  # fmt: skip
+    """Three rows (regressor, refinement, truth) of ``frames`` frames of one clip."""
+    from ..viz.render import render_filmstrip
+
+    lo, hi = results["offsets"][index], results["offsets"][index + 1]
+    est, ref = results["estimate"], results["refined"]
+    rows = {"regressor": (est["pose"][lo:hi], est["betas"][lo:hi]),
+            "refinement": (ref["pose"][lo:hi], ref["betas"][lo:hi]),
+            "truth": (clip.pose, np.tile(clip.betas, (hi - lo, 1)))}  # fmt: skip
+    errors = {
+        m: float(np.nanmean(results["errors"][m][lo:hi])) for m in ("regressor", "refinement")
+    }
+    faces = np.asarray(model.faces)
+    picks = np.linspace(0, hi - lo - 1, frames).round().astype(int)
+    verts = {name: _posed(model, *arrays)[picks] for name, arrays in rows.items()}
+    lows = np.min([v.min((0, 1)) for v in verts.values()], 0)
+    highs = np.max([v.max((0, 1)) for v in verts.values()], 0)
+    bounds = np.stack([lows, highs])  # [2, 3]: the lower and upper corner
+    axes = fig.subplots(3, 1)
+    for ax, (name, v) in zip(axes, verts.items()):
+        strip = render_filmstrip(v, faces, frames=len(v), view="three_quarter",
+                                 keep_translation=False, window_size=window, bounds=bounds,
+                                 floor=True)  # fmt: skip
+        ax.imshow(strip)
+        ax.set_xticks([])
+        ax.set_yticks([])
+        for side in ax.spines.values():
+            side.set_visible(False)
+        label = name if name == "truth" else f"{name}\n{errors[name]:.1f} mm"
+        ax.set_ylabel(label, rotation=0, ha="right", va="center", fontsize=9)
+    axes[0].set_title(f"{clip.name}, frames {', '.join(str(p) for p in picks)} "
+                      "(PA-MPJPE over the clip)", fontsize=9)  # fmt: skip
+    return fig
+
+
+def plot_keypoints(ax, clip, t: int):
+    """Frame ``t`` of a clip as its camera sees it: the keypoints and bones, hidden joints
+    as crosses (where the camera would have put them: the data keeps them, the
+    estimators must not use them). Returns ``ax``."""
+    from .motion_figs import plot_skeleton_2d
+
+    vis = np.asarray(clip.visibility[t], bool)
+    plot_skeleton_2d(clip.keypoints2d[t], visible=vis, ax=ax)
+    ax.set(xlim=(-1, 1), ylim=(-1, 1), xlabel="image x", ylabel="image y")
+    ax.set_title(f"{clip.name}, frame {t}: {int((~vis).sum())} of {vis.size} hidden",
+                 fontsize=9)  # fmt: skip
+    ax.legend(frameon=False, fontsize=8, loc="lower right")
+    return ax
+
+
+def _results(ctx: FigureContext, dataset: str):
+    from ..estimate.results import test_results
+
+    return test_results(dataset, cache=ctx.cache)
+
+
+@register("estimate_bodies", title=BODIES_TITLE)
+def estimate_bodies(ctx: FigureContext) -> Figure:
+    from ..body.makehuman.build import load_body
+    from ..estimate.results import test_clips
+
+    model = load_body()
+    fig = Figure(figsize=(12, 9.5), layout="constrained")
+    fig.suptitle(BODIES_TITLE, x=0.01, ha="left", fontsize=12, color=TITLE_COLOR)
+    for sub, dataset in zip(fig.subfigures(2, 1), ("synthetic", "cmu")):
+        results = _results(ctx, dataset)
+        i = shown_clip(results, dataset)
+        clip = next(c for c in test_clips(dataset) if c.name == results["clips"][i])
+        draw_bodies(sub, model, results, clip, i)
+    return fig
+
+
+def plot_joint_errors(ax, results: dict, *, title: str = ""):
+    """Mean error of each LSP joint (mm) after Procrustes, for both estimators."""
+    from ..metrics import LSP_NAMES
+
+    x = np.arange(len(LSP_NAMES))
+    for k, method in enumerate(("regressor", "refinement")):
+        per_joint = np.nanmean(results["joint_errors"][method], axis=0)
+        mean = np.nanmean(results["errors"][method])
+        ax.bar(x + (k - 0.5) * 0.4, per_joint, 0.4, color=METHOD_COLORS[method],
+               label=f"{method}: PA-MPJPE {mean:.1f} mm")  # fmt: skip
+    base = np.nanmean(results["errors"]["mean_pose"])
+    ax.axhline(base, color=METHOD_COLORS["mean_pose"], lw=1, ls="--",
+               label=f"mean pose every frame: {base:.1f} mm")  # fmt: skip
+    ax.set_xticks(x, [n.replace("_", " ") for n in LSP_NAMES], rotation=45, ha="right",
+                  fontsize=8)  # fmt: skip
+    ax.set_ylabel("mean error after alignment (mm)")
+    ax.set_title(title, fontsize=10)
+    ax.legend(frameon=False, fontsize=8)
+    return ax
+
+
+@register("estimate_joint_errors", title=JOINTS_TITLE)
+def estimate_joint_errors(ctx: FigureContext) -> Figure:
+    fig = Figure(figsize=(12, 4.4), layout="constrained")
+    fig.suptitle(JOINTS_TITLE, x=0.01, ha="left", fontsize=12, color=TITLE_COLOR)
+    for ax, dataset in zip(fig.subplots(1, 2, sharey=True), ("synthetic", "cmu")):
+        results = _results(ctx, dataset)
+        frames = int(np.isfinite(results["errors"]["regressor"]).sum())
+        plot_joint_errors(ax, results, title=f"{dataset}: {len(results['clips'])} test clips, "
+                                             f"{frames} frames scored")  # fmt: skip
+    return fig
+
+
+def draw_prior_components(fig: Figure, model, prior, *, window=(150, 230)) -> Figure:
+    """One body per component: its mean pose (root upright), titled with its weight."""
+    from ..body.smpl import smpl_forward
+    from ..viz.render import render_mesh
+
+    order = np.argsort(-np.asarray(prior.weights))
+    poses = np.zeros((prior.components, 72), np.float32)
+    poses[:, 3:] = np.asarray(prior.means)[order]
+    verts = np.asarray(smpl_forward(model, poses).vertices)
+    bounds = np.stack([verts.min((0, 1)), verts.max((0, 1))])  # [2, 3]
+    axes = fig.subplots(1, prior.components)
+    for ax, v, c in zip(axes, verts, order):
+        ax.imshow(render_mesh(v, np.asarray(model.faces), view="three_quarter",
+                              window_size=window, bounds=bounds, floor=True))  # fmt: skip
+        ax.set_axis_off()
+        ax.set_title(f"weight {float(prior.weights[c]):.2f}", fontsize=9)
+    return fig
+
+
+@register("estimate_prior_components", title=PRIOR_TITLE)
+def estimate_prior_components(ctx: FigureContext) -> Figure:
+    from ..body.makehuman.build import load_body
+    from ..estimate.prior import cached_prior
+
+    model = load_body()
+    fig = Figure(figsize=(12, 5.6), layout="constrained")
+    fig.suptitle(PRIOR_TITLE, x=0.01, ha="left", fontsize=12, color=TITLE_COLOR)
+    for sub, dataset in zip(fig.subfigures(2, 1), ("synthetic", "cmu")):
+        prior = cached_prior(dataset, cache=ctx.cache)
+        draw_prior_components(sub, model, prior)
+        sub.suptitle(f"{dataset} training poses", fontsize=10)
+    return fig
