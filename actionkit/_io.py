@@ -115,3 +115,19 @@ def remove_stale_temporaries(folder, *, recursive: bool = False, older_than_s: f
         except FileNotFoundError:  # another cleaner got there first
             continue
     return removed
+
+
+def save_npz_with_header(path, arrays: dict) -> Path:
+    """Write ``arrays`` as ``.npz``, atomically; its ``"header"`` entry (JSON-able) goes in as
+    the UTF-8 bytes of its JSON, under ``"header_json"`` (the kit's files hold no pickle)."""
+    import json
+
+    import numpy as np
+
+    arrays = dict(arrays)
+    header = json.dumps(arrays.pop("header"), allow_nan=False).encode()
+    arrays["header_json"] = np.frombuffer(header, np.uint8)
+    path = Path(path)
+    with atomic_open(path, "wb") as fh:
+        np.savez(fh, **arrays)
+    return path

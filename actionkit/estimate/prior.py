@@ -61,7 +61,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax import lax
 
-from .._io import atomic_open
+from .._io import save_npz_with_header
 
 POSE_SIZE = 72  # SMPL's 24 joints x 3 axis-angle values
 ROOT_SIZE = 3  # the root (global orientation), left out of the prior
@@ -304,13 +304,7 @@ class PosePrior:
 
     def save(self, path) -> Path:
         """Write the prior as ``.npz`` (arrays + a JSON header as bytes), atomically."""
-        arrays = self.to_arrays()
-        header = json.dumps(arrays.pop("header"), allow_nan=False).encode()
-        arrays["header_json"] = np.frombuffer(header, np.uint8)
-        path = Path(path)
-        with atomic_open(path, "wb") as fh:
-            np.savez(fh, **arrays)
-        return path
+        return save_npz_with_header(path, self.to_arrays())
 
 
 def _checked(arrays, key, shape, where) -> np.ndarray:

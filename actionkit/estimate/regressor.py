@@ -58,7 +58,7 @@ import jax.numpy as jnp
 import numpy as np
 from flax import nnx
 
-from .._io import atomic_open
+from .._io import save_npz_with_header
 from ..body.rotations import (
     axis_angle_to_matrix,
     matrix_to_axis_angle,
@@ -564,13 +564,7 @@ def regressor_from_arrays(arrays: Mapping, where: str = "regressor") -> Regresso
 
 def save_regressor(regressor: Regressor, path, info: Mapping | None = None) -> Path:
     """Write ``regressor`` as ``.npz`` (its arrays + the JSON header as bytes), atomically."""
-    arrays = regressor_to_arrays(regressor, info)
-    header = json.dumps(arrays.pop("header"), allow_nan=False).encode()
-    arrays["header_json"] = np.frombuffer(header, np.uint8)
-    path = Path(path)
-    with atomic_open(path, "wb") as fh:
-        np.savez(fh, **arrays)
-    return path
+    return save_npz_with_header(path, regressor_to_arrays(regressor, info))
 
 
 MAX_HEADER_BYTES = 2**20

@@ -27,7 +27,7 @@ from pathlib import Path
 import jax
 import numpy as np
 
-from .._io import atomic_open
+from .._io import save_npz_with_header
 from .dynamics import POSE_SIZE, ItemSpec, cut_items
 
 KINDS = ("short", "long")
@@ -228,13 +228,7 @@ class MemoryBank:
 
     def save(self, path) -> Path:
         """Write the bank as ``.npz`` (arrays + a JSON header as bytes), atomically."""
-        arrays = self.to_arrays()
-        header = json.dumps(arrays.pop("header"), allow_nan=False).encode()
-        arrays["header_json"] = np.frombuffer(header, np.uint8)
-        path = Path(path)
-        with atomic_open(path, "wb") as fh:
-            np.savez(fh, **arrays)
-        return path
+        return save_npz_with_header(path, self.to_arrays())
 
 
 def _checked(arrays, key, shape, kinds, where) -> np.ndarray:
