@@ -123,7 +123,7 @@ def test_kinematic_tree_png_and_manifest(tmp_path):
     assert hashlib.sha256(png.read_bytes()).hexdigest() == entry["sha256"]
 
 
-def test_only_merges_into_the_existing_manifest(tmp_path):
+def test_only_merges_into_the_existing_manifest(tmp_path, monkeypatch):
     out = tmp_path / "out"
     out.mkdir()
     old = {
@@ -138,8 +138,13 @@ def test_only_merges_into_the_existing_manifest(tmp_path):
     figures = run(tmp_path, only=["kinematic_tree"])["figures"]
     assert [e["id"] for e in figures] == ["kinematic_tree", "some_old_figure"]
     assert figures[1] == old
-    # a full run drops entries of figures that are no longer registered
-    assert "some_old_figure" not in [e["id"] for e in run(tmp_path)["figures"]]
+    # a full run drops entries of figures that are no longer registered; "full" over a
+    # registry of one cheap figure (the real one trains models for most of an hour)
+    from actionkit.figures import runner
+
+    cheap = [s for s in all_figures() if s.id == "kinematic_tree"]
+    monkeypatch.setattr(runner, "all_figures", lambda: cheap)
+    assert [e["id"] for e in run(tmp_path)["figures"]] == ["kinematic_tree"]
 
 
 def test_unknown_id_exits_2_and_lists_known_ids(tmp_path, capsys):
