@@ -1,0 +1,745 @@
+"""Training the predictor (:mod:`actionkit.predict.model`): the losses of Eq. 6-10, the
+two-stage optimisation, data parallelism, prediction and files.
+
+**Losses** (:func:`loss_terms`), each a squared norm over its dimensions summed over the
+frames 2…T, as Eq. 7-9 write it, and averaged over windows; weighted by
+:class:`TrainConfig`'s ``weights``:
+
+- ``parameter`` (Eq. 7): θ, β, Π against the truth;
+- ``latent`` (Eq. 8): each predicted latent ``B̂_t`` against the encoding of the
+  regressor's estimate of frame ``t``, ``B_t`` (gradient stopped on the target, so the
+  encoder cannot shrink both to zero);
+- ``joints3d``, ``joints2d`` (Eq. 9): root-relative 3D joints in metres (from forward
+  kinematics of θ̂, β̂, never the skinned mesh) and their projection by Π̂ against the
+  observed 2D keypoints, weighted by visibility;
+- ``pose_prior``: the pose reasonability prior. The paper follows HMR's adversarial
+  discriminator; the kit uses the Gaussian mixture of the 2D-to-3D chapter
+  (:class:`~actionkit.estimate.prior.PosePrior`, its negative log-likelihood);
+- ``shape``: ``‖β̂‖²``; ``shape_consistency``: ``‖β̂_t - β̂_{t-1}‖²``;
+- ``action`` (``L_action``): ``KL(C ‖ Ĉ)`` between a frozen skeleton classifier's class
+  probabilities on the true and the predicted 3D joints of the future frames.
+
+**Two stages** (§3.2): stage 1 trains the encoders and decoders alone (no temporal
+model) on ``parameter``, autoencoding the regressor's estimate of every frame into the
+truth; stage 2 trains everything on the sum. SGD with Nesterov momentum 0.9, learning
+rate 0.01 (stage 2: 0.001 after 12 of its 30 epochs); a preset scales the paper's 6 + 30
+epochs by one factor (:attr:`TrainConfig.epoch_scale`). Gradients are clipped to a
+global norm (the kit's addition: plain SGD at 0.01 on an LSTM otherwise diverges on
+some seeds).
+
+**Data parallel.** :func:`train_predictor` places each batch split over the leading
+axis across ``jax.local_devices()`` (a one-axis :class:`jax.sharding.Mesh`) and the
+parameters replicated; XLA inserts the reductions, so the loss equals the one-device
+loss (``tests/test_predict.py`` checks it with two forced host devices).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import json
+from collections.abc import Mapping
+from pathlib import Path
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+from flax import nnx
+
+from ..body.rotations import axis_angle_to_matrix
+from ..estimate.train import JointBasis, body_joints
+from . import model as M
+from .data import OBSERVED, Windows
+
+FORMAT = "actionkit-predictor-v1"
+VALIDATION_WINDOWS = 128  # validation windows scored after every epoch (model selection)
+WEIGHTS = {
+    "parameter": 1.0,
+    "latent": 0.05,
+    "joints3d": 10.0,
+    "joints2d": 1.0,
+    "pose_prior": 1e-4,
+    "shape": 1e-2,
+    "shape_consistency": 1.0,
+    "action": 1.0,
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class TrainConfig:
+    """How a predictor is trained.
+
+    Attributes:
+      batch_size: windows per step (a multiple of the device count).
+      epoch_scale: the paper's 6 + 30 epochs (rate drop after 12) times this.
+      learning_rate, late_learning_rate: 0.01 and 0.001 (the paper's).
+      momentum: Nesterov momentum (0.9).
+      clip_norm: gradient norm clip, per branch (θ with the bank's maps, β, Π).
+      action_loss: add ``L_action`` (needs a skeleton classifier).
+      weights: the loss weights (see the module docstring).
+    """
+
+    batch_size: int = 64
+    epoch_scale: float = 0.5
+    learning_rate: float = 0.01
+    late_learning_rate: float = 0.001
+    momentum: float = 0.9
+    clip_norm: float = 10.0
+    action_loss: bool = True
+    weights: tuple = tuple(WEIGHTS.items())
+
+    def __post_init__(self):
+        if not isinstance(self.batch_size, int) or self.batch_size < 1:
+            raise ValueError(f"batch_size: expected a positive int, got {self.batch_size!r}")
+        if not self.epoch_scale > 0:
+            raise ValueError(f"epoch_scale: expected > 0, got {self.epoch_scale!r}")
+
+    @property
+    def weight(self) -> dict:
+        return dict(self.weights)
+
+    def epochs(self) -> tuple[float, float, float]:
+        """(stage 1, stage 2, stage 2's rate drop) in epochs."""
+        return 6 * self.epoch_scale, 30 * self.epoch_scale, 12 * self.epoch_scale
+
+
+TRAIN_PRESETS = {
+    "tiny": TrainConfig(batch_size=16, epoch_scale=0.05),
+    "default": TrainConfig(batch_size=64, epoch_scale=0.1),
+    "full": TrainConfig(batch_size=256, epoch_scale=1.0),
+}
+
+
+# --- the bank as arrays -----------------------------------------------------------------
+
+
+class BankArrays(NamedTuple):
+    """A bank's items per class, padded: ``short, long [C, N, Δt, 72]``, masks ``[C, N]``."""
+
+    short: np.ndarray
+    short_mask: np.ndarray
+    long: np.ndarray
+    long_mask: np.ndarray
+
+
+def bank_arrays(bank, classes) -> BankArrays:
+    """Stack ``bank``'s items for ``classes`` (label order); an agnostic bank gives one row
+    that every window reads (:func:`memory_index`)."""
+    names = ("all",) if bank.agnostic else tuple(classes)
+    missing = [c for c in names if c not in bank.classes]
+    if missing:
+        raise ValueError(f"classes: expected classes of the bank {bank.classes}, got {missing}")
+    out = []
+    for kind in ("short", "long"):
+        mems = [bank.memory(c, kind).items for c in names]
+        n = max(len(m) for m in mems)
+        items = np.zeros((len(names), n) + mems[0].shape[1:], np.float32)
+        mask = np.zeros((len(names), n), bool)
+        for i, m in enumerate(mems):
+            items[i, : len(m)] = m
+            mask[i, : len(m)] = True
+        out += [items, mask]
+    return BankArrays(*out)
+
+
+def memory_index(bank: BankArrays, labels) -> np.ndarray:
+    """Row of :func:`bank_arrays` each window reads: its class, or 0 for an agnostic bank."""
+    labels = np.asarray(labels, np.int32)
+    return np.zeros_like(labels) if bank.short.shape[0] == 1 else labels
+
+
+def memory_index_like(memory, windows: Windows) -> np.ndarray | None:
+    """Bank rows for ``windows`` following the training rule: all zeros when training
+    read an agnostic bank's single row, else the windows' labels."""
+    return np.zeros(len(windows), np.int32) if not np.any(memory) else windows.label
+
+
+def gather_memory(bank: BankArrays, index) -> M.Memory:
+    return M.Memory(
+        bank.short[index], bank.short_mask[index], bank.long[index], bank.long_mask[index]
+    )
+
+
+# --- batches and losses -----------------------------------------------------------------
+
+
+class Batch(NamedTuple):
+    """Windows on the device (see :class:`~actionkit.predict.data.Windows`), plus the
+    bank row ``memory`` each reads and the ``label`` a one-hot model is fed."""
+
+    obs_pose: jax.Array
+    obs_betas: jax.Array
+    obs_camera: jax.Array
+    est_pose: jax.Array
+    est_betas: jax.Array
+    est_camera: jax.Array
+    pose: jax.Array
+    betas: jax.Array
+    camera: jax.Array
+    keypoints2d: jax.Array
+    visibility: jax.Array
+    label: jax.Array
+    memory: jax.Array
+
+
+def make_batch(windows: Windows, index, *, memory=None, label=None) -> Batch:
+    """The windows at ``index``; ``memory`` / ``label`` default to the true labels."""
+    w = windows.subset(index)
+    label = w.label if label is None else np.asarray(label)[index]
+    memory = label if memory is None else np.asarray(memory)[index]
+    return Batch(
+        w.obs_pose,
+        w.obs_betas,
+        w.obs_camera,
+        w.est_pose,
+        w.est_betas,
+        w.est_camera,
+        w.pose,
+        w.betas,
+        w.camera,
+        w.keypoints2d,
+        w.visibility.astype(np.float32),
+        label.astype(np.int32),
+        memory.astype(np.int32),
+    )
+
+
+def _over_frames(x):
+    """``[B, T, ...]`` per-frame values -> the sum over frames (Eq. 7-9 sum over t), averaged
+    over windows and over any trailing axis."""
+    x = jnp.sum(x, axis=1)
+    return jnp.mean(x)
+
+
+def _sq(x):
+    return jnp.sum(jnp.square(x), axis=-1)
+
+
+def _joints(basis: JointBasis, pose, betas):
+    rot = axis_angle_to_matrix(pose.reshape(pose.shape[:-1] + (24, 3)))
+    return body_joints(basis, rot, betas)
+
+
+def _project(joints, camera):
+    return camera[..., None, :1] * (joints[..., :2] + camera[..., None, 1:])
+
+
+class Frozen(NamedTuple):
+    """What the loss reads but never trains: the joint basis, the bank, the pose prior,
+    and the skeleton classifier's state (``None`` without the action loss)."""
+
+    basis: JointBasis
+    bank: BankArrays
+    prior: object
+    classifier: object
+
+
+def loss_terms(
+    model: M.Predictor, batch: Batch, frozen: Frozen, *, classifier_def=None, stage: int = 2
+) -> dict:
+    """The weighted-sum's terms (see the module docstring), each a scalar."""
+    memory = gather_memory(frozen.bank, batch.memory) if model.config.uses_bank else None
+    if stage == 1:
+        pose, betas, camera = model.autoencode(
+            batch.est_pose, batch.est_betas, batch.est_camera, memory, batch.label
+        )
+        return {
+            "parameter": _over_frames(
+                _sq(pose - batch.pose)
+                + _sq(betas - batch.betas[:, None])
+                + _sq(camera - batch.camera)
+            )
+        }
+    future = batch.pose.shape[1] - OBSERVED
+    out = model(
+        batch.obs_pose, batch.obs_betas, batch.obs_camera, memory, batch.label, future=future
+    )
+    sl = slice(1, None)  # frames 2 … T
+    true_betas = batch.betas[:, None]
+    terms = {
+        "parameter": _over_frames(
+            _sq(out.pose - batch.pose[:, sl])
+            + _sq(out.betas - true_betas)
+            + _sq(out.camera - batch.camera[:, sl])
+        )
+    }
+    targets = jax.lax.stop_gradient(
+        model.encode(batch.est_pose[:, sl], batch.est_betas[:, sl], batch.est_camera[:, sl])
+    )
+    terms["latent"] = sum(
+        _over_frames(jnp.mean(jnp.square(p - t), -1)) for p, t in zip(out.latents, targets)
+    )
+    joints = _joints(frozen.basis, out.pose, out.betas)  # [B, T-1, 24, 3]
+    truth = jax.lax.stop_gradient(
+        _joints(frozen.basis, batch.pose[:, sl], jnp.broadcast_to(true_betas, out.betas.shape))
+    )
+    rel = lambda j: j - j[..., :1, :]  # noqa: E731
+    terms["joints3d"] = _over_frames(jnp.sum(_sq(rel(joints) - rel(truth)), -1))
+    vis = batch.visibility[:, sl]
+    terms["joints2d"] = _over_frames(
+        jnp.sum(vis * _sq(_project(joints, out.camera) - batch.keypoints2d[:, sl]), -1)
+    )
+    terms["pose_prior"] = _over_frames(frozen.prior.nll(out.pose))
+    terms["shape"] = _over_frames(_sq(out.betas))
+    terms["shape_consistency"] = _over_frames(_sq(out.betas[:, 1:] - out.betas[:, :-1]))
+    if classifier_def is not None:
+        from .classifiers import skeleton_log_probs
+
+        fut = slice(-future, None)
+        log_c = jax.lax.stop_gradient(
+            skeleton_log_probs(classifier_def, frozen.classifier, truth[:, fut])
+        )
+        log_hat = skeleton_log_probs(classifier_def, frozen.classifier, joints[:, fut])
+        terms["action"] = jnp.mean(jnp.sum(jnp.exp(log_c) * (log_c - log_hat), -1))
+    return terms
+
+
+def total_loss(terms: Mapping, weights: Mapping):
+    return sum(weights[k] * v for k, v in terms.items())
+
+
+# --- the step -----------------------------------------------------------------------------
+
+
+class TrainState(NamedTuple):
+    params: object
+    rest: object
+    opt_state: object
+
+
+@functools.cache
+def make_optimizer(config: TrainConfig, stage: int, steps_per_epoch: int):
+    """SGD + Nesterov 0.9 after a global-norm clip; stage 2 drops the rate after its 12th
+    (scaled) epoch. Cached, so that runs of one config share one compiled step."""
+    if stage == 1:
+        rate = config.learning_rate
+    else:
+        drop = max(1, round(config.epochs()[2] * steps_per_epoch))
+        rate = optax.piecewise_constant_schedule(
+            config.learning_rate, {drop: config.late_learning_rate / config.learning_rate}
+        )
+    sgd = lambda: optax.chain(  # noqa: E731
+        optax.clip_by_global_norm(config.clip_norm),
+        optax.sgd(rate, momentum=config.momentum, nesterov=True),
+    )
+    # one clip per branch: β's large, partly irreducible error (shape is hard to see in
+    # 2D) would otherwise scale every θ update down with it
+    return optax.multi_transform({b: sgd() for b in BRANCHES}, branch_labels)
+
+
+BRANCHES = ("theta", "beta", "camera")
+
+
+def branch_labels(params):
+    """The branch each parameter belongs to; the bank's maps go with θ."""
+
+    def label(path, _):
+        top = str(getattr(path[0], "key", path[0]))
+        return top if top in ("beta", "camera") else "theta"
+
+    return jax.tree_util.tree_map_with_path(label, params)
+
+
+AXIS = "data"  # the mesh axis windows are split over
+
+
+def mesh():
+    """A one-axis mesh over every local device."""
+    from jax.sharding import Mesh
+
+    return Mesh(np.array(jax.local_devices()), (AXIS,))
+
+
+def local_step(
+    state: TrainState,
+    batch: Batch,
+    frozen: Frozen,
+    *,
+    graphdef,
+    tx,
+    weights,
+    stage: int,
+    classifier_def=None,
+):
+    """What one device does in :func:`train_step`, on its slice of the batch, inside a
+    context that names the mesh axis :data:`AXIS` (``shard_map``, or ``vmap`` in tests)."""
+    weights = dict(weights)
+
+    def loss(params):
+        model = nnx.merge(graphdef, params, state.rest, copy=True)
+        model.train()
+        terms = loss_terms(model, batch, frozen, classifier_def=classifier_def, stage=stage)
+        _, _, rest = nnx.split(model, nnx.Param, ...)
+        return total_loss(terms, weights), (terms, rest)
+
+    (value, (terms, rest)), grads = jax.value_and_grad(loss, has_aux=True)(state.params)
+    grads, value, terms = jax.lax.pmean((grads, value, terms), AXIS)
+    updates, opt_state = tx.update(grads, state.opt_state, state.params)
+    params = optax.apply_updates(state.params, updates)
+    return TrainState(params, rest, opt_state), {**terms, "loss": value}
+
+
+@functools.partial(
+    jax.jit,
+    static_argnames=("graphdef", "tx", "weights", "stage", "classifier_def"),
+    donate_argnums=(0,),
+)
+def train_step(
+    state: TrainState,
+    batch: Batch,
+    frozen: Frozen,
+    *,
+    graphdef,
+    tx,
+    weights,
+    stage: int,
+    classifier_def=None,
+):
+    """One optimiser step: ``(state, batch) -> (state, terms)`` (pure, jitted).
+
+    Data parallel by :func:`jax.shard_map` over :func:`mesh`: each device takes its slice
+    of the batch (:func:`local_step`), BatchNorm averages its statistics over the mesh
+    axis, and gradients and losses are averaged (``pmean``) once, after the backward
+    pass, so the loss is the one-device loss. ``graphdef`` must come from a model built
+    with ``batch_axis=AXIS``.
+    """
+    from jax.sharding import PartitionSpec as P
+
+    step = functools.partial(
+        local_step,
+        graphdef=graphdef,
+        tx=tx,
+        weights=weights,
+        stage=stage,
+        classifier_def=classifier_def,
+    )
+    # check_vma off: the LSTM's zero initial state is the same on every device while its
+    # updates are not, which the varying-axes check would reject inside the scan
+    return jax.shard_map(
+        step, mesh=mesh(), in_specs=(P(), P(AXIS), P()), out_specs=(P(), P()), check_vma=False
+    )(state, batch, frozen)
+
+
+@functools.partial(jax.jit, static_argnames=("graphdef", "weights", "stage", "classifier_def"))
+def eval_terms(
+    state: TrainState,
+    batch: Batch,
+    frozen: Frozen,
+    *,
+    graphdef,
+    weights,
+    stage: int,
+    classifier_def=None,
+):
+    """The loss terms in evaluation mode (BatchNorm's running statistics)."""
+    model = nnx.merge(graphdef, state.params, state.rest, copy=True)
+    model.eval()
+    terms = loss_terms(model, batch, frozen, classifier_def=classifier_def, stage=stage)
+    return {**terms, "loss": total_loss(terms, dict(weights))}
+
+
+def data_sharding():
+    """``(batch sharding, replicated)`` over :func:`mesh`."""
+    from jax.sharding import NamedSharding, PartitionSpec
+
+    m = mesh()
+    return NamedSharding(m, PartitionSpec(AXIS)), NamedSharding(m, PartitionSpec())
+
+
+def shard_batch(batch: Batch) -> Batch:
+    sharded, _ = data_sharding()
+    n = mesh().size
+    if batch.pose.shape[0] % n:
+        raise ValueError(
+            f"batch_size: expected a multiple of the {n} devices of the mesh, got "
+            f"{batch.pose.shape[0]}"
+        )
+    return jax.device_put(batch, sharded)
+
+
+def replicate(tree):
+    return jax.device_put(tree, data_sharding()[1])
+
+
+# --- a whole run ---------------------------------------------------------------------------
+
+
+@dataclasses.dataclass
+class Trained:
+    """A trained predictor and how it got there."""
+
+    model: M.Predictor
+    history: dict  # stage -> list of per-step losses
+    steps: tuple[int, int]
+
+
+def _check_key(key) -> None:
+    if not (isinstance(key, jax.Array) and jnp.issubdtype(key.dtype, jax.dtypes.prng_key)):
+        raise ValueError(f"key: expected a jax.random.key, got {type(key).__name__}")
+
+
+def train_predictor(
+    windows: Windows,
+    key,
+    config: M.PredictorConfig,
+    train: TrainConfig,
+    frozen: Frozen,
+    *,
+    classifier_def=None,
+    label=None,
+    memory=None,
+    validation: Windows | None = None,
+    progress: bool = False,
+    desc: str = "predictor",
+) -> Trained:
+    """Train a predictor on ``windows`` (the training split) in two stages.
+
+    Args:
+      key: ``jax.random`` key: initialisation and batch order.
+      frozen: the bank, prior, joint basis and classifier state the loss reads.
+      classifier_def: the skeleton classifier's graph definition (the action loss).
+      label, memory: ``[N]`` per-window one-hot labels / bank rows (default: the true
+        labels; an agnostic bank's row 0 is picked by :func:`memory_index`).
+      validation: windows of the validation split; after every stage-2 epoch the loss
+        on (up to :data:`VALIDATION_WINDOWS` of) them is measured and the parameters
+        with the lowest are kept: model selection sees the validation split only.
+    """
+    _check_key(key)
+    if train.action_loss and classifier_def is None:
+        raise ValueError("classifier_def: expected the skeleton classifier for action_loss=True")
+    k_init, k_data = jax.random.split(key)
+    model = M.init_predictor(config, k_init, batch_axis=AXIS)
+    # the decoders start at the training targets' mean frame: the kit's addition, so that
+    # a few hundred toy steps learn the motion rather than where the average body is
+    for branch, mean in (
+        (model.theta, windows.pose.mean((0, 1))),
+        (model.beta, windows.betas.mean(0)),
+        (model.camera, windows.camera.mean((0, 1))),
+    ):
+        branch.decoder.out.bias[...] = jnp.asarray(mean, jnp.float32)
+    graphdef, params, rest = nnx.split(model, nnx.Param, ...)
+    n = len(windows)
+    bs = train.batch_size
+    per_epoch = max(1, n // bs)
+    e1, e2, _ = train.epochs()
+    steps = (max(1, round(e1 * per_epoch)), max(1, round(e2 * per_epoch)))
+    weights = tuple(sorted(train.weight.items()))
+    frozen = replicate(frozen)
+    history = {1: [], 2: [], "validation": []}
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=sum(steps), desc=desc, leave=False, unit="step")
+    order_key = k_data
+    val_batch, best = None, (np.inf, None, None)
+    if validation is not None and len(validation):
+        take = np.arange(min(len(validation), VALIDATION_WINDOWS))
+        take = np.resize(take, VALIDATION_WINDOWS)  # one compiled shape
+        val_memory = None if memory is None else memory_index_like(memory, validation)
+        val_batch = replicate(
+            jax.tree.map(jnp.asarray, make_batch(validation, take, memory=val_memory))
+        )
+    for stage, count in ((1, steps[0]), (2, steps[1])):
+        tx = make_optimizer(train, stage, per_epoch)
+        state = replicate(TrainState(params, rest, tx.init(params)))
+        cdef = classifier_def if (stage == 2 and train.action_loss) else None
+        done = 0
+        while done < count:
+            order_key, k = jax.random.split(order_key)
+            perm = np.asarray(jax.random.permutation(k, n))
+            for i in range(min(per_epoch, count - done)):
+                idx = perm[i * bs : (i + 1) * bs]
+                batch = shard_batch(
+                    jax.tree.map(jnp.asarray, make_batch(windows, idx, memory=memory, label=label))
+                )
+                state, terms = train_step(
+                    state,
+                    batch,
+                    frozen,
+                    graphdef=graphdef,
+                    tx=tx,
+                    weights=weights,
+                    stage=stage,
+                    classifier_def=cdef,
+                )
+                history[stage].append(terms["loss"])
+                done += 1
+                if bar is not None:
+                    bar.update(1)
+            if stage == 2 and val_batch is not None:
+                val = float(
+                    eval_terms(
+                        state,
+                        val_batch,
+                        frozen,
+                        graphdef=graphdef,
+                        weights=weights,
+                        stage=2,
+                        classifier_def=cdef,
+                    )["loss"]
+                )
+                history["validation"].append(val)
+                if val < best[0]:
+                    best = (
+                        val,
+                        jax.tree.map(jnp.copy, state.params),
+                        jax.tree.map(jnp.copy, state.rest),
+                    )
+        params, rest = state.params, state.rest
+    if best[1] is not None:
+        params, rest = best[1], best[2]
+    if bar is not None:
+        bar.close()
+    history = {s: [float(v) for v in h] for s, h in history.items()}
+    return Trained(nnx.merge(graphdef, params, rest), history, steps)
+
+
+# --- prediction ------------------------------------------------------------------------------
+
+
+@functools.partial(jax.jit, static_argnames=("graphdef", "future"))
+def _forward(graphdef, params, rest, obs, memory, label, *, future: int):
+    model = nnx.merge(graphdef, params, rest, copy=True)
+    model.eval()
+    return model(*obs, memory, label, future=future)
+
+
+def predict(
+    model: M.Predictor,
+    windows: Windows,
+    bank: BankArrays | None = None,
+    *,
+    memory=None,
+    label=None,
+    chunk: int = 128,
+    with_read: bool = False,
+):
+    """The predicted future frames of every window (evaluation mode).
+
+    Args:
+      bank: :func:`bank_arrays` (when the model reads a bank).
+      memory: ``[N]`` bank row per window (default: ``label``, or row 0 of an agnostic
+        bank); at test time the recogniser's top class.
+      label: ``[N]`` the class a one-hot model is fed (default: the true labels).
+    Returns:
+      ``(pose [N, 30, 72], betas [N, 30, 10], camera [N, 30, 3])`` NumPy (and the read
+      weights ``{name: [N, T-1, items]}`` with ``with_read``).
+    """
+    from .data import FUTURE
+
+    n = len(windows)
+    label = windows.label if label is None else np.asarray(label, np.int32)
+    if memory is None and bank is not None:
+        memory = memory_index(bank, label)
+    graphdef, params, rest = nnx.split(model, nnx.Param, ...)
+    outs, reads = [], []
+    for a in range(0, n, chunk):
+        idx = np.arange(a, min(a + chunk, n))
+        pad = np.concatenate([idx, np.full(chunk - len(idx), idx[-1])])
+        w = windows.subset(pad)
+        mem = gather_memory(bank, np.asarray(memory)[pad]) if bank is not None else None
+        out = _forward(
+            graphdef,
+            params,
+            rest,
+            (w.obs_pose, w.obs_betas, w.obs_camera),
+            mem,
+            jnp.asarray(label[pad]),
+            future=FUTURE,
+        )
+        outs.append(
+            tuple(np.asarray(x[: len(idx), -FUTURE:]) for x in (out.pose, out.betas, out.camera))
+        )
+        if with_read:
+            reads.append({k: np.asarray(v[: len(idx)]) for k, v in out.read.items()})
+    result = tuple(np.concatenate([o[i] for o in outs]) for i in range(3))
+    if with_read:
+        keys = reads[0].keys() if reads else ()
+        return result, {k: np.concatenate([r[k] for r in reads]) for k in keys}
+    return result
+
+
+# --- files --------------------------------------------------------------------------------
+
+
+def _flat_key(path) -> str:
+    return "state/" + "/".join(str(p) for p in path)
+
+
+def config_to_json(config: M.PredictorConfig) -> dict:
+    return dataclasses.asdict(config)
+
+
+def predictor_to_arrays(model: M.Predictor, info: Mapping | None = None) -> dict:
+    """A flat dict of arrays plus a JSON-able ``"header"`` (format, config, info)."""
+    out = {
+        "header": {
+            "format": FORMAT,
+            "config": config_to_json(model.config),
+            "info": dict(info or {}),
+        }
+    }
+    for path, var in nnx.to_flat_state(nnx.state(model)):
+        out[_flat_key(path)] = np.asarray(var.get_value())
+    return out
+
+
+class PredictorFormatError(ValueError):
+    """Not a predictor file, or a key missing, extra or of the wrong shape."""
+
+
+def predictor_from_arrays(arrays: Mapping, where: str = "predictor") -> M.Predictor:
+    """The inverse of :func:`predictor_to_arrays`, every array checked."""
+    header = arrays.get("header")
+    if not isinstance(header, Mapping) or header.get("format") != FORMAT:
+        raise PredictorFormatError(f"{where}: not a predictor (no {FORMAT!r} header)")
+    try:
+        config = M.PredictorConfig(**header["config"])
+    except (KeyError, TypeError, ValueError) as err:
+        raise PredictorFormatError(f"{where}: header config: malformed ({err})") from None
+    graphdef, abstract = nnx.split(nnx.eval_shape(lambda: M.Predictor(config, rngs=nnx.Rngs(0))))
+    flat, expected = [], set()
+    for path, var in nnx.to_flat_state(abstract):
+        key = _flat_key(path)
+        expected.add(key)
+        want = var.get_value()
+        if key not in arrays:
+            raise PredictorFormatError(f"{where}: {key}: missing")
+        a = np.asarray(arrays[key])
+        if a.shape != tuple(want.shape) or a.dtype.kind not in "fi" or not np.isfinite(a).all():
+            raise PredictorFormatError(
+                f"{where}: {key}: expected finite {list(want.shape)} "
+                f"numbers, got {a.dtype} {list(a.shape)}"
+            )
+        flat.append((path, var.replace(jnp.asarray(a, want.dtype))))
+    extra = sorted(k for k in arrays if k != "header" and k not in expected)
+    if extra:
+        raise PredictorFormatError(f"{where}: unexpected keys {extra[:5]}")
+    return nnx.merge(graphdef, nnx.from_flat_state(flat))
+
+
+def save_predictor(model: M.Predictor, path, info: Mapping | None = None) -> Path:
+    """Write ``model`` as ``.npz`` (arrays + JSON header), atomically."""
+    from .._io import save_npz_with_header
+
+    return save_npz_with_header(path, predictor_to_arrays(model, info))
+
+
+def load_predictor(path) -> M.Predictor:
+    """Read a file of :func:`save_predictor` (no pickle; checked)."""
+    from ..safe_npz import NpzReader
+
+    path = Path(path)
+    with NpzReader(path, error=PredictorFormatError) as npz:
+        if "header_json" not in npz:
+            raise PredictorFormatError(f"{path}: header_json: missing; not a predictor")
+        arrays = {k: npz.read(k) for k in npz.keys}
+    raw = arrays.pop("header_json")
+    try:
+        arrays["header"] = json.loads(np.asarray(raw, np.uint8).tobytes().decode("utf-8"))
+    except (UnicodeDecodeError, ValueError, RecursionError) as err:
+        raise PredictorFormatError(f"{path}: header_json: not JSON ({str(err)[:100]})") from None
+    return predictor_from_arrays(arrays, where=str(path))
