@@ -1,0 +1,636 @@
+"""The predictor's two action classifiers: the recogniser and the skeleton classifier.
+
+Sun et al. 2021 use two classifiers beside the memory-guided predictor, both trained on
+the training windows before the predictor and then frozen:
+
+1. **The action recogniser** (§3.1.2). The paper runs a multi-task pose/action network
+   (Luvizon et al.) on the observed frames; the class of highest confidence picks the
+   *memory bank* the predictor queries (``K_i = W_k S_i``, ``V_i = W_v S_i`` for class
+   ``i``). The kit's :class:`Recogniser` reads the regressor's estimates of the 15
+   observed frames, ``obs_pose [B, 15, 72]`` axis-angle, and answers logits ``[B, C]``.
+2. **The skeleton action classifier** ``φ`` (§3.2). The paper trains a graph-convolution
+   network (Liu et al.) on 3D joints; the action-constraint loss compares its answers on
+   the predicted and the true future joints, ``L_action = KL(φ(X̂), φ(X))``. The kit's
+   :class:`SkeletonClassifier` reads ``joints [B, T, 24, 3]`` (``T = 30`` future frames
+   in use, any ``T >= 1`` works) and answers logits ``[B, C]``;
+   :func:`skeleton_log_probs` is the pure, differentiable form the loss calls.
+
+Both are the same small temporal network over different per-frame features:
+
+- features    the recogniser: each body joint's rotation as ``R_j - I`` (rotation
+              matrices have no branch cut, axis-angle has one at ``π``) and the body's
+              tilt, the world's up axis in the root's frame ``R_0^T e_y`` (the heading
+              about Y is left out: it says where the camera stands, not the action)
+              (:func:`pose_features`); the skeleton classifier: the joints minus the root
+              joint of their frame, turned about Y so the first frame's hips point along
+              +X (:func:`skeleton_features`). Either way each frame also gets its change
+              from the frame before, per second (30 fps), so motion is one layer away.
+- encoder     per-frame linear layer -> ``layers`` residual blocks
+              ``x + conv_k(relu(LayerNorm(x)))`` over time (``'SAME'`` padding) ->
+              mean over frames -> LayerNorm -> linear to ``C`` logits
+              (:class:`TemporalEncoder`). LayerNorm, not BatchNorm: no train/eval state.
+
+Training (:func:`train_recogniser`, :func:`train_skeleton_classifier`) is Adam with
+decoupled weight decay on random minibatches, softmax cross-entropy, a cosine-decayed
+learning rate and optional dropout (its key an argument of the call, so a model's state is
+its parameters alone), through the pure, jitted :func:`train_step`. Models are stored as flat
+dicts of arrays keyed by their state path (:func:`to_arrays`; no pickle) and rebuilt from
+their config (:func:`recogniser_from_arrays`, :func:`skeleton_from_arrays`).
+
+Shapes: ``B``/``N`` windows, ``T`` frames, ``J = 24`` joints, ``C`` classes, ``W`` the
+width; metres, Y up, axis-angle radians, 30 fps. Sizes come only from
+:data:`CLASSIFIER_PRESETS`.
+
+Taught in the predictor chapter's notebook (coming).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import hashlib
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+from flax import nnx
+
+from ..body.rotations import axis_angle_to_matrix
+from ..body.skeleton import NUM_JOINTS, SMPL_JOINT_NAMES
+from ..estimate.regressor import _flat_key
+
+POSE_SIZE = 3 * NUM_JOINTS  # 72: axis-angle θ of one frame
+POSE_FEATURES = 9 * (NUM_JOINTS - 1) + 3  # 210: R_j - I of 23 body joints, the root's tilt
+SKELETON_FEATURES = 3 * NUM_JOINTS  # 72: root-relative joints, heading-aligned
+FPS = 30.0  # frame-to-frame changes are scaled to per-second rates
+CHUNK = 256  # windows per jitted inference call (one compiled shape per T)
+LEFT_HIP = SMPL_JOINT_NAMES.index("left_hip")
+RIGHT_HIP = SMPL_JOINT_NAMES.index("right_hip")
+
+
+# --- config -------------------------------------------------------------------------------
+
+
+@dataclasses.dataclass(frozen=True)
+class ClassifierConfig:
+    """Everything that sizes and trains a :class:`Recogniser` or a
+    :class:`SkeletonClassifier` (the same network over different features; presets in
+    :data:`CLASSIFIER_PRESETS`).
+
+    Attributes:
+      width: channels ``W`` of every layer.
+      layers: residual temporal-convolution blocks (receptive field
+        ``1 + layers (kernel - 1)`` frames before the mean over frames).
+      kernel: the convolutions' kernel, in frames.
+      steps: training steps (Adam, cosine-decayed learning rate).
+      batch_size: windows per step (drawn uniformly, with replacement).
+      learning_rate: peak learning rate (decays to 5 % of it).
+      weight_decay: decoupled weight decay (AdamW) of the weight matrices and kernels.
+      dropout: fraction of activations dropped while training, before each block and
+        before the head (0: none; on the kit's data it did not help the small presets).
+    """
+
+    width: int = 64
+    layers: int = 2
+    kernel: int = 3
+    steps: int = 600
+    batch_size: int = 64
+    learning_rate: float = 2e-3
+    weight_decay: float = 1e-4
+    dropout: float = 0.0
+
+    def __post_init__(self):
+        for name in ("width", "layers", "kernel", "steps", "batch_size"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+                raise ValueError(f"{name}: expected an int >= 1, got {value!r}")
+        for name in ("learning_rate", "weight_decay", "dropout"):
+            value = getattr(self, name)
+            if not isinstance(value, int | float) or not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"{name}: expected a finite float >= 0, got {value!r}")
+        if not self.dropout < 1:
+            raise ValueError(f"dropout: expected < 1, got {self.dropout!r}")
+
+    def to_json(self) -> dict:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_json(cls, data: Mapping) -> ClassifierConfig:
+        return cls(**dict(data))
+
+
+CLASSIFIER_PRESETS: dict[str, ClassifierConfig] = {
+    # the unit tests and nbval: a couple of seconds
+    "tiny": ClassifierConfig(width=32, layers=2, steps=150, batch_size=32, learning_rate=5e-3),
+    # the figures: tens of seconds on 2 CPU cores for ~2000 windows
+    "default": ClassifierConfig(width=64, layers=2, steps=600, batch_size=64,
+                                learning_rate=2e-3),
+    # the same code on a GPU, wider, deeper and longer
+    "full": ClassifierConfig(width=256, layers=4, steps=5000, batch_size=256,
+                             learning_rate=1e-3, weight_decay=1e-3, dropout=0.1),
+}  # fmt: skip
+
+
+def resolve_config(config: ClassifierConfig | str) -> ClassifierConfig:
+    """A :class:`ClassifierConfig`, or the name of one of :data:`CLASSIFIER_PRESETS`."""
+    if isinstance(config, ClassifierConfig):
+        return config
+    if isinstance(config, str) and config in CLASSIFIER_PRESETS:
+        return CLASSIFIER_PRESETS[config]
+    raise ValueError(f"config: expected a ClassifierConfig or one of "
+                     f"{sorted(CLASSIFIER_PRESETS)}, got {config!r}")  # fmt: skip
+
+
+# --- features -----------------------------------------------------------------------------
+
+
+def with_velocity(features):
+    """``[..., T, D] -> [..., T, 2 D]``: each frame's features and their change from the
+    frame before, per second (the first frame's change is 0)."""
+    previous = jnp.concatenate([features[..., :1, :], features[..., :-1, :]], axis=-2)
+    return jnp.concatenate([features, FPS * (features - previous)], axis=-1)
+
+
+def pose_features(pose):
+    """The recogniser's per-frame features: ``pose [..., T, 72]`` -> ``[..., T, 210]``.
+
+    ``R_j - I`` of the 23 body joints (207; zero at the rest pose) and the root's tilt
+    ``R_0^T e_y`` (3; row 1 of ``R_0``), which a turn of the whole body about the
+    vertical Y axis leaves unchanged.
+    """
+    lead = pose.shape[:-1]
+    rot = axis_angle_to_matrix(pose.reshape(lead + (NUM_JOINTS, 3)))  # [..., T, 24, 3, 3]
+    body = rot[..., 1:, :, :] - jnp.broadcast_to(jnp.eye(3, dtype=rot.dtype),
+                                                  rot[..., 1:, :, :].shape)  # fmt: skip
+    tilt = rot[..., 0, 1, :]  # [..., T, 3]: (R_0^T e_y)_k = R_0[1, k]
+    return jnp.concatenate([body.reshape(lead + (9 * (NUM_JOINTS - 1),)), tilt], axis=-1)
+
+
+def skeleton_features(joints):
+    """The skeleton classifier's per-frame features: ``joints [..., T, 24, 3]`` ->
+    ``[..., T, 72]``.
+
+    Each frame's joints minus its root joint (so where the body stands does not
+    matter), then every frame turned about Y by one angle per window, the one that
+    points the first frame's hip axis (right hip -> left hip, projected on the ground
+    plane) along +X (so where the body faces does not matter either). Smooth in
+    ``joints`` wherever that hip axis is not vertical.
+    """
+    rel = joints - joints[..., :1, :]  # [..., T, 24, 3], root at 0 in every frame
+    hips = rel[..., 0, LEFT_HIP, :] - rel[..., 0, RIGHT_HIP, :]  # [..., 3], first frame
+    norm = jnp.sqrt(jnp.square(hips[..., 0]) + jnp.square(hips[..., 2]) + 1e-12)
+    c = (hips[..., 0] / norm)[..., None, None]  # [..., 1, 1], cos of the heading
+    s = (hips[..., 2] / norm)[..., None, None]
+    x, y, z = rel[..., 0], rel[..., 1], rel[..., 2]  # [..., T, 24] each
+    # rotation about Y taking (c, s) in the XZ plane to (1, 0): x' = c x + s z, z' = c z - s x
+    turned = jnp.stack([c * x + s * z, y, c * z - s * x], axis=-1)  # [..., T, 24, 3]
+    return turned.reshape(joints.shape[:-2] + (SKELETON_FEATURES,))
+
+
+# --- the networks -------------------------------------------------------------------------
+
+
+class ConvBlock(nnx.Module):
+    """``x + conv(relu(LayerNorm(x)))`` over time, ``[B, T, W] -> [B, T, W]``."""
+
+    def __init__(self, width: int, kernel: int, *, rngs: nnx.Rngs):
+        self.norm = nnx.LayerNorm(width, rngs=rngs)
+        self.conv = nnx.Conv(width, width, kernel_size=(kernel,), padding="SAME", rngs=rngs)
+
+    def __call__(self, x):
+        return x + self.conv(nnx.relu(self.norm(x)))
+
+
+class TemporalEncoder(nnx.Module):
+    """Per-frame features ``[B, T, D]`` -> logits ``[B, C]``: a per-frame linear layer,
+    :class:`ConvBlock` s over time, the mean over frames, LayerNorm, a linear head.
+
+    ``key``: a ``jax.random`` key turns dropout on (training); ``None`` (the default)
+    is inference. The key is an argument, not module state, so the model's state holds
+    parameters only.
+    """
+
+    def __init__(self, features: int, num_classes: int, config: ClassifierConfig, *,
+                 rngs: nnx.Rngs):  # fmt: skip
+        w = config.width
+        self.embed = nnx.Linear(features, w, rngs=rngs)
+        self.blocks = nnx.List([ConvBlock(w, config.kernel, rngs=rngs)
+                                for _ in range(config.layers)])  # fmt: skip
+        self.norm = nnx.LayerNorm(w, rngs=rngs)
+        self.head = nnx.Linear(w, num_classes, rngs=rngs)
+        self.rate = config.dropout
+
+    def __call__(self, features, key=None):
+        x = self.embed(features)  # [B, T, W]
+        n = len(self.blocks) + 1
+        keys = [None] * n if key is None else list(jax.random.split(key, n))
+        for block, k in zip(self.blocks, keys):
+            x = block(_dropout(x, self.rate, k))  # [B, T, W]
+        pooled = jnp.mean(x, axis=-2)  # [B, W]: any T gives one vector
+        return self.head(_dropout(self.norm(pooled), self.rate, keys[-1]))  # [B, C]
+
+
+def _dropout(x, rate: float, key):
+    """Inverted dropout of ``x`` with ``key``; the identity when ``key`` is None (inference)."""
+    if key is None or rate == 0:
+        return x
+    keep = jax.random.bernoulli(key, 1.0 - rate, x.shape)
+    return jnp.where(keep, x / (1.0 - rate), 0.0)
+
+
+def _check_classes(num_classes) -> int:
+    bad = not isinstance(num_classes, int | np.integer) or isinstance(num_classes, bool)
+    if bad or num_classes < 1:
+        raise ValueError(f"num_classes: expected an int >= 1, got {num_classes!r}")
+    return int(num_classes)
+
+
+class Recogniser(nnx.Module):
+    """The action recogniser (§3.1.2): ``obs_pose [B, T, 72]`` axis-angle (``T = 15``
+    observed frames in use) -> logits ``[B, C]``; its top class picks the memory bank.
+
+    Args:
+      config: its :class:`ClassifierConfig` (kept as ``self.config``).
+      num_classes: ``C``.
+      rngs: ``nnx.Rngs`` for the initial weights.
+    """
+
+    def __init__(self, config: ClassifierConfig, num_classes: int, *, rngs: nnx.Rngs):
+        self.config = config
+        self.num_classes = _check_classes(num_classes)
+        self.encoder = TemporalEncoder(2 * POSE_FEATURES, self.num_classes, config, rngs=rngs)
+
+    def __call__(self, obs_pose, key=None):
+        _check_shape(obs_pose, "obs_pose", (POSE_SIZE,), "[B, T, 72]")
+        return self.encoder(with_velocity(pose_features(obs_pose)), key)  # [B, T, 420] -> [B, C]
+
+
+class SkeletonClassifier(nnx.Module):
+    """The skeleton action classifier ``φ`` of ``L_action`` (§3.2): ``joints [B, T, 24, 3]``
+    (metres, any ``T >= 1``; 30 future frames in use) -> logits ``[B, C]``. Invariant to
+    where the body stands and where it faces (:func:`skeleton_features`).
+
+    Args:
+      config: its :class:`ClassifierConfig` (kept as ``self.config``).
+      num_classes: ``C``.
+      rngs: ``nnx.Rngs`` for the initial weights.
+    """
+
+    def __init__(self, config: ClassifierConfig, num_classes: int, *, rngs: nnx.Rngs):
+        self.config = config
+        self.num_classes = _check_classes(num_classes)
+        self.encoder = TemporalEncoder(2 * SKELETON_FEATURES, self.num_classes, config,
+                                       rngs=rngs)  # fmt: skip
+
+    def __call__(self, joints, key=None):
+        _check_shape(joints, "joints", (NUM_JOINTS, 3), "[B, T, 24, 3]")
+        return self.encoder(with_velocity(skeleton_features(joints)), key)  # [B, T, 144] -> [B, C]
+
+
+def _check_shape(x, name: str, tail: tuple[int, ...], pattern: str, *, batch: str = "B"):
+    shape = tuple(np.shape(x))
+    if len(shape) != 2 + len(tail) or shape[2:] != tail or shape[0] < 1 or shape[1] < 1:
+        raise ValueError(f"{name}: expected shape {pattern} with {batch}, T >= 1, got {shape}")
+
+
+# --- training -----------------------------------------------------------------------------
+
+
+@functools.partial(jax.tree_util.register_dataclass,
+                   data_fields=["step", "params", "rest", "opt_state"],
+                   meta_fields=["graphdef", "config"])  # fmt: skip
+@dataclasses.dataclass(frozen=True)
+class TrainState:
+    """Everything a training step reads and writes (a pytree).
+
+    Attributes:
+      step: ``[]`` int32 steps taken.
+      params: the trainable ``nnx.Param`` state.
+      rest: the model's other state (empty for these models, kept for ``nnx.merge``).
+      opt_state: the optimiser's state.
+      graphdef: the model's structure (static).
+      config: the :class:`ClassifierConfig` (static).
+    """
+
+    step: jax.Array
+    params: Any
+    rest: Any
+    opt_state: Any
+    graphdef: Any
+    config: ClassifierConfig
+
+    def model(self):
+        """The classifier with the current parameters."""
+        return nnx.merge(self.graphdef, self.params, self.rest)
+
+
+def make_optimizer(config: ClassifierConfig) -> optax.GradientTransformation:
+    """AdamW on gradients clipped to global norm 1; the learning rate cosine-decays to
+    5 % of ``config.learning_rate``; weight decay on matrices and kernels only (not on
+    biases and LayerNorm scales)."""
+    schedule = optax.cosine_decay_schedule(config.learning_rate, config.steps, alpha=0.05)
+    decay_mask = lambda params: jax.tree.map(lambda p: p.ndim > 1, params)
+    return optax.chain(optax.clip_by_global_norm(1.0),
+                       optax.adamw(schedule, weight_decay=config.weight_decay,
+                                   mask=decay_mask))  # fmt: skip
+
+
+def init_state(model: Recogniser | SkeletonClassifier) -> TrainState:
+    """A fresh :class:`TrainState` holding ``model``'s weights and a new optimiser."""
+    graphdef, params, rest = nnx.split(model, nnx.Param, ...)
+    opt_state = make_optimizer(model.config).init(params)
+    return TrainState(jnp.zeros((), jnp.int32), params, rest, opt_state, graphdef, model.config)
+
+
+def loss_fn(params, batch, key, *, graphdef, rest):
+    """Softmax cross-entropy of one batch: ``batch = (inputs [B, ...], labels [B])``.
+
+    ``graphdef, rest``: the model's other parts (``nnx.split(model, nnx.Param, ...)``).
+    ``key``: the dropout key (``config.dropout``). Returns ``(loss, aux)`` with
+    ``aux["accuracy"]`` the batch's top-1 accuracy (with dropout on).
+    """
+    inputs, labels = batch
+    logits = nnx.merge(graphdef, params, rest)(inputs, key)  # [B, C]
+    loss = jnp.mean(optax.softmax_cross_entropy_with_integer_labels(logits, labels))
+    accuracy = jnp.mean((jnp.argmax(logits, axis=-1) == labels).astype(jnp.float32))
+    return loss, {"accuracy": accuracy}
+
+
+@jax.jit
+def train_step(state: TrainState, batch, key) -> tuple[TrainState, dict]:
+    """One optimiser step on ``batch``: ``(state, batch, key) -> (state, metrics)``; pure."""
+    loss = functools.partial(loss_fn, graphdef=state.graphdef, rest=state.rest)
+    (value, aux), grads = jax.value_and_grad(loss, has_aux=True)(state.params, batch, key)
+    updates, opt_state = make_optimizer(state.config).update(grads, state.opt_state, state.params)
+    params = optax.apply_updates(state.params, updates)
+    new = dataclasses.replace(state, step=state.step + 1, params=params, opt_state=opt_state)
+    return new, {"loss": value, **aux}
+
+
+@functools.partial(jax.jit, static_argnames="batch_size")
+def sample_batch(inputs, labels, key, *, batch_size: int):
+    """``batch_size`` rows of ``(inputs [N, ...], labels [N])`` drawn uniformly with
+    replacement with ``key``."""
+    index = jax.random.randint(key, (batch_size,), 0, labels.shape[0])  # [B]
+    return inputs[index], labels[index]
+
+
+def _check_key(key):
+    if isinstance(key, jax.Array) and jax.dtypes.issubdtype(key.dtype, jax.dtypes.prng_key):
+        if key.shape == ():
+            return key
+    elif isinstance(key, jax.Array | np.ndarray) and key.shape == (2,) and key.dtype == np.uint32:
+        return jnp.asarray(key)  # a raw jax.random.PRNGKey
+    got = f"{key.dtype} {key.shape}" if hasattr(key, "dtype") else type(key).__name__
+    raise ValueError(f"key: expected one jax.random key (e.g. jax.random.key(0)), got {got}")
+
+
+def _check_training_data(x, labels, num_classes, name: str, tail, pattern: str):
+    _check_shape(x, name, tail, pattern, batch="N")
+    x = np.asarray(x, np.float32)
+    if not np.isfinite(x).all():
+        raise ValueError(f"{name}: expected finite values, got NaN or inf")
+    labels = np.asarray(labels)
+    if labels.shape != (x.shape[0],) or labels.dtype.kind not in "iu":
+        raise ValueError(f"labels: expected [{x.shape[0]}] ints (one per row of {name}), "
+                         f"got {labels.dtype} {labels.shape}")  # fmt: skip
+    num_classes = _check_classes(num_classes)
+    if labels.min() < 0 or labels.max() >= num_classes:
+        raise ValueError(f"labels: expected values in [0, {num_classes}), got "
+                         f"[{labels.min()}, {labels.max()}]")  # fmt: skip
+    return x, labels.astype(np.int32), num_classes
+
+
+def _fit(model, inputs, labels, key, *, progress: bool, desc: str):
+    """``config.steps`` steps of :func:`train_step` on batches drawn with ``key``."""
+    config = model.config
+    state = init_state(model)
+    inputs, labels = jnp.asarray(inputs), jnp.asarray(labels)
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=config.steps, desc=desc, unit="step")
+    for step in range(config.steps):
+        k_batch, k_step = jax.random.split(jax.random.fold_in(key, step))
+        batch = sample_batch(inputs, labels, k_batch, batch_size=config.batch_size)
+        state, metrics = train_step(state, batch, k_step)
+        if bar is not None:
+            bar.update(1)
+            if step % 50 == 0 or step == config.steps - 1:
+                bar.set_postfix(loss=f"{float(metrics['loss']):.3f}",
+                                acc=f"{float(metrics['accuracy']):.2f}")  # fmt: skip
+    if bar is not None:
+        bar.close()
+    return state.model()
+
+
+def train_recogniser(obs_pose, labels, num_classes: int, key,
+                     config: ClassifierConfig | str = "default", *,
+                     progress: bool = False) -> Recogniser:  # fmt: skip
+    """Train a :class:`Recogniser` on observed windows.
+
+    Args:
+      obs_pose: ``[N, T, 72]`` the regressor's axis-angle estimates of the observed
+        frames (``T = 15``), training windows only.
+      labels: ``[N]`` ints in ``[0, num_classes)``.
+      num_classes: ``C``.
+      key: ``jax.random`` key (initial weights, batches). Same key, data and config:
+        the same parameters.
+      config: a :class:`ClassifierConfig` or a preset name (:data:`CLASSIFIER_PRESETS`).
+      progress: a tqdm bar (with the running loss and batch accuracy).
+    """
+    key = _check_key(key)
+    config = resolve_config(config)
+    x, y, c = _check_training_data(obs_pose, labels, num_classes, "obs_pose", (POSE_SIZE,),
+                                   "[N, T, 72]")  # fmt: skip
+    k_init, k_data = jax.random.split(key)
+    model = Recogniser(config, c, rngs=nnx.Rngs(params=k_init))
+    return _fit(model, x, y, k_data, progress=progress, desc="action recogniser")
+
+
+def train_skeleton_classifier(joints, labels, num_classes: int, key,
+                              config: ClassifierConfig | str = "default", *,
+                              progress: bool = False) -> SkeletonClassifier:  # fmt: skip
+    """Train a :class:`SkeletonClassifier` on 3D joint sequences.
+
+    Args:
+      joints: ``[N, T, 24, 3]`` joints in metres (the true future joints of training
+        windows, ``T = 30``).
+      labels: ``[N]`` ints in ``[0, num_classes)``.
+      num_classes: ``C``.
+      key: ``jax.random`` key (initial weights, batches).
+      config: a :class:`ClassifierConfig` or a preset name (:data:`CLASSIFIER_PRESETS`).
+      progress: a tqdm bar.
+    """
+    key = _check_key(key)
+    config = resolve_config(config)
+    x, y, c = _check_training_data(joints, labels, num_classes, "joints", (NUM_JOINTS, 3),
+                                   "[N, T, 24, 3]")  # fmt: skip
+    k_init, k_data = jax.random.split(key)
+    model = SkeletonClassifier(config, c, rngs=nnx.Rngs(params=k_init))
+    return _fit(model, x, y, k_data, progress=progress, desc="skeleton classifier")
+
+
+# --- inference ----------------------------------------------------------------------------
+
+
+def skeleton_log_probs(classifier_graphdef, classifier_state, joints):
+    """``log φ(joints)``: ``joints [B, T, 24, 3]`` -> log-probabilities ``[B, C]``.
+
+    Pure and differentiable in ``joints`` (and in the state), so another model's jitted
+    loss can call it with a frozen classifier:
+    ``graphdef, state = nnx.split(classifier)``; then
+    ``L_action = KL(φ(X̂), φ(X))`` needs two calls. Gradients reach ``classifier_state``
+    too: a loss that must not train it differentiates w.r.t. its own parameters only.
+    """
+    logits = nnx.merge(classifier_graphdef, classifier_state)(joints)  # [B, C]
+    return jax.nn.log_softmax(logits, axis=-1)
+
+
+@functools.partial(jax.jit, static_argnums=0)
+def _probs(graphdef, state, x):
+    return jax.nn.softmax(nnx.merge(graphdef, state)(x), axis=-1)
+
+
+def _chunked_probs(model, x) -> np.ndarray:
+    # fixed CHUNK rows per call (the last padded), so every N shares one compiled shape
+    graphdef, state = nnx.split(model)
+    n = x.shape[0]
+    pad = (-n) % CHUNK
+    x = np.concatenate([x, np.zeros((pad,) + x.shape[1:], x.dtype)]) if pad else x
+    out = [np.asarray(_probs(graphdef, state, x[i : i + CHUNK])) for i in range(0, n + pad, CHUNK)]
+    return np.concatenate(out)[:n]
+
+
+def recognise(recogniser: Recogniser, obs_pose) -> np.ndarray:
+    """Class probabilities ``[N, C]`` (NumPy) of ``obs_pose [N, T, 72]``; jitted, in
+    chunks of :data:`CHUNK` windows. ``argmax`` picks the memory bank."""
+    _check_shape(obs_pose, "obs_pose", (POSE_SIZE,), "[N, T, 72]", batch="N")
+    return _chunked_probs(recogniser, np.asarray(obs_pose, np.float32))
+
+
+def classify(classifier: SkeletonClassifier, joints) -> np.ndarray:
+    """Class probabilities ``[N, C]`` (NumPy) of ``joints [N, T, 24, 3]``; jitted, in
+    chunks of :data:`CHUNK` windows."""
+    _check_shape(joints, "joints", (NUM_JOINTS, 3), "[N, T, 24, 3]", batch="N")
+    return _chunked_probs(classifier, np.asarray(joints, np.float32))
+
+
+def accuracy(probs, labels) -> float:
+    """Top-1 accuracy of ``probs [N, C]`` (or logits) against ``labels [N]``."""
+    probs, labels = np.asarray(probs), np.asarray(labels)
+    if probs.ndim != 2 or probs.shape[0] < 1:
+        raise ValueError(f"probs: expected shape [N, C] with N >= 1, got {probs.shape}")
+    if labels.shape != probs.shape[:1]:
+        raise ValueError(f"labels: expected shape {probs.shape[:1]}, got {labels.shape}")
+    return float(np.mean(np.argmax(probs, axis=-1) == labels))
+
+
+# --- arrays in, arrays out ----------------------------------------------------------------
+
+
+def to_arrays(module: Recogniser | SkeletonClassifier) -> dict[str, np.ndarray]:
+    """The module's state as a flat dict of arrays keyed by state path
+    (``"state/encoder/embed/kernel"``, ...); rebuild with :func:`recogniser_from_arrays` /
+    :func:`skeleton_from_arrays` and the same config and class count."""
+    return {_flat_key(path): np.asarray(var.get_value())
+            for path, var in nnx.to_flat_state(nnx.state(module))}  # fmt: skip
+
+
+def _from_arrays(cls, arrays: Mapping, config, num_classes, where: str):
+    config = resolve_config(config)
+    num_classes = _check_classes(num_classes)
+    # the layout from abstract shapes: nothing is initialised
+    shapes = nnx.eval_shape(lambda: cls(config, num_classes, rngs=nnx.Rngs(0)))
+    graphdef, abstract = nnx.split(shapes)
+    flat, expected = [], set()
+    for path, var in nnx.to_flat_state(abstract):
+        key = _flat_key(path)
+        expected.add(key)
+        want = var.get_value()
+        if key not in arrays:
+            raise ValueError(f"{where}: {key}: missing (config or num_classes not the "
+                             f"model's?)")  # fmt: skip
+        a = np.asarray(arrays[key])
+        if a.shape != tuple(want.shape):
+            raise ValueError(f"{where}: {key}: expected shape {list(want.shape)}, "
+                             f"got {list(a.shape)}")  # fmt: skip
+        if a.dtype.kind != "f" or not np.isfinite(a).all():
+            raise ValueError(f"{where}: {key}: expected finite floats, got {a.dtype}")
+        flat.append((path, var.replace(jnp.asarray(a, want.dtype))))
+    extra = sorted(k for k in arrays if k not in expected)
+    if extra:
+        raise ValueError(f"{where}: unexpected keys {extra[:5]}")
+    return nnx.merge(graphdef, nnx.from_flat_state(flat))
+
+
+def recogniser_from_arrays(arrays: Mapping, config: ClassifierConfig | str, num_classes: int,
+                           where: str = "recogniser") -> Recogniser:  # fmt: skip
+    """The inverse of :func:`to_arrays` for a :class:`Recogniser` of ``config`` and
+    ``num_classes``; every array checked (key, shape, finite floats), ``ValueError``
+    naming ``where`` and the key otherwise."""
+    return _from_arrays(Recogniser, arrays, config, num_classes, where)
+
+
+def skeleton_from_arrays(arrays: Mapping, config: ClassifierConfig | str, num_classes: int,
+                         where: str = "skeleton classifier") -> SkeletonClassifier:  # fmt: skip
+    """The inverse of :func:`to_arrays` for a :class:`SkeletonClassifier`."""
+    return _from_arrays(SkeletonClassifier, arrays, config, num_classes, where)
+
+
+# --- cached classifiers -------------------------------------------------------------------
+
+
+def _digest(*arrays) -> str:
+    # the training data's identity for the cache key: dtype, shape and bytes of each
+    h = hashlib.sha256()
+    for a in arrays:
+        a = np.ascontiguousarray(a)
+        h.update(f"{a.dtype.str} {a.shape}\n".encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
+
+
+def _cached(name, build, x, labels, num_classes, key_seed, config, cache, progress):
+    from .. import cache as cache_module
+    from ..body import rotations
+
+    config = resolve_config(config)
+    cache = cache if cache is not None else cache_module.Cache()
+    x = np.asarray(x, np.float32)
+    labels = np.asarray(labels)
+    settings = {"config": config.to_json(), "num_classes": int(num_classes),
+                "seed": int(key_seed), "data": _digest(x, labels)}  # fmt: skip
+
+    def compute():
+        model = build(x, labels, num_classes, jax.random.key(int(key_seed)), config,
+                      progress=progress)  # fmt: skip
+        return to_arrays(model)
+
+    return cache.get_or_compute(name, settings, compute, code=[rotations]), config
+
+
+def cached_recogniser(name: str, obs_pose, labels, num_classes: int, key_seed: int = 0,
+                      config: ClassifierConfig | str = "default", *, cache=None,
+                      progress: bool = False) -> Recogniser:  # fmt: skip
+    """:func:`train_recogniser` with ``jax.random.key(key_seed)``, from the result cache
+    (an :class:`actionkit.cache.Cache`, default the default folder); the entry is keyed
+    by the config, the seed, the class count and a digest of the training data."""
+    arrays, config = _cached(name, train_recogniser, obs_pose, labels, num_classes, key_seed,
+                             config, cache, progress)  # fmt: skip
+    return recogniser_from_arrays(arrays, config, num_classes, where=f"cache entry {name}")
+
+
+def cached_skeleton_classifier(name: str, joints, labels, num_classes: int, key_seed: int = 0,
+                               config: ClassifierConfig | str = "default", *, cache=None,
+                               progress: bool = False) -> SkeletonClassifier:  # fmt: skip
+    """:func:`train_skeleton_classifier` with ``jax.random.key(key_seed)``, from the result
+    cache (keyed as :func:`cached_recogniser`)."""
+    arrays, config = _cached(name, train_skeleton_classifier, joints, labels, num_classes,
+                             key_seed, config, cache, progress)  # fmt: skip
+    return skeleton_from_arrays(arrays, config, num_classes, where=f"cache entry {name}")
