@@ -32,6 +32,7 @@ FIGURE_MODULES: list[str] = [
     "actionkit.figures.motion_figs",
     "actionkit.figures.memory_figs",
     "actionkit.figures.estimate_figs",
+    "actionkit.figures.predict_figs",
 ]
 
 DEFAULT_DPI = 150
@@ -47,12 +48,15 @@ class FigureContext:
       seed: the integer behind ``key`` (for numpy-only code).
       cache: where expensive results live (``cache.get_or_compute``).
       force: True under ``--force``: cached results are being recomputed.
+      out_dir: the folder the PNGs go to; a figure may write side files there (the
+        predictor's tables write ``results/*.json`` and markdown), atomically.
     """
 
     key: Any
     seed: int
     cache: Cache
     force: bool = False
+    out_dir: Any = None
 
 
 @dataclasses.dataclass(frozen=True)

@@ -166,7 +166,13 @@ def _draw(spec: FigureSpec, out_dir: Path, cache, force: bool) -> tuple[dict, Pa
     import matplotlib.pyplot as plt
 
     open_before = set(plt.get_fignums())
-    ctx = FigureContext(key=jax.random.key(spec.seed), seed=spec.seed, cache=cache, force=force)
+    ctx = FigureContext(
+        key=jax.random.key(spec.seed),
+        seed=spec.seed,
+        cache=cache,
+        force=force,
+        out_dir=Path(out_dir),
+    )
     first_event = len(cache.events)
     tmp = new_temporary(out_dir / spec.filename)
     start = time.perf_counter()

@@ -1,0 +1,331 @@
+"""Figures of the memory-guided predictor (taught in ``notebooks/05`` and ``06``).
+
+- Tables 1-6 of Sun et al. at toy scale, per dataset: the error at future frames 1, 5,
+  10, 20, 30 per method, mean and 95 % interval over seeds; each figure also writes its
+  dataset's records to ``results/table{k}_{dataset}.json`` and every table as markdown to
+  ``predictor_tables_{dataset}.md`` beside the PNGs;
+- the Figure 4 analog: observed frames, then truth, the PHD-style baseline and the full
+  model at future frames 1, 5, 10, 20, 30, for two classes per dataset;
+- the read attention of the full model over its memory items for one window.
+
+Everything comes from :mod:`actionkit.predict.experiments` through the cache; a first run
+trains every variant for every seed (the ``default`` preset; budget 40 minutes).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from .registry import FigureContext, register
+from .style import TITLE_COLOR
+
+PRESET = "default"
+SHOWN = {"synthetic": ("kick", "golf_swing"), "cmu": ("jump", "climb")}
+TABLE_TITLES = {
+    "table1": "Table 1: all methods",
+    "table2": "Table 2: the bank and the action loss, added one by one",
+    "table3": "Table 3: one-hot action label vs the memory bank",
+    "table4": "Table 4: action-agnostic vs action-specific bank (no action loss)",
+    "table5": "Table 5: short-term memory only, and K = 2 … 5",
+    "table6": "Table 6: the class that picks the bank",
+}
+_RECORDS: dict = {}
+
+
+def method_labels() -> dict[str, str]:
+    from ..predict import experiments as E
+
+    labels = {k: v.label for k, v in E.VARIANTS.items()}
+    labels.update(E.BASELINES)
+    labels.update({"ground_truth": "Ground-truth label", "recogniser": "Recogniser as trained"})
+    labels.update(
+        {f"level_{round(100 * x)}": f"Recogniser at {round(100 * x)} %" for x in E.LEVELS}
+    )
+    return labels
+
+
+def _methods(table: str) -> list[str]:
+    from ..predict import experiments as E
+
+    return list(E.TABLE6_ROWS) if table == "table6" else [m for m, _ in E.TABLES[table]]
+
+
+def dataset_records(ctx: FigureContext, dataset: str) -> dict:
+    """All tables' records of ``dataset`` (training what the cache lacks), written once per
+    process to ``results/`` and markdown in ``ctx.out_dir``."""
+    key = (id(ctx.cache), dataset)
+    if key in _RECORDS:
+        return _RECORDS[key]
+    import jax
+
+    from ..predict import experiments as E
+    from ..predict import results as R
+    from ..predict import tables
+
+    jax.clear_caches()  # see results.table_records
+    records = R.table_records(dataset, PRESET, cache=ctx.cache, progress=True)
+    acc = [R.recogniser_accuracy(dataset, s, PRESET, cache=ctx.cache) for s in E.SEEDS]
+    meta = {
+        "dataset": dataset,
+        "preset": PRESET,
+        "seeds": list(E.SEEDS),
+        "recogniser_test_accuracy": acc,
+        "ci": "mean over seeds ± Student t 95 % half-width, t(0.975, n-1) sd / sqrt(n)",
+    }
+    if ctx.out_dir is not None:
+        from .._io import atomic_open
+
+        folder = ctx.out_dir / "results"
+        folder.mkdir(parents=True, exist_ok=True)
+        for table, recs in records.items():
+            tables.write_results(folder / f"{table}_{dataset}.json", recs, meta)
+        with atomic_open(ctx.out_dir / f"predictor_tables_{dataset}.md") as fh:
+            fh.write(markdown(records, dataset, acc))
+    _RECORDS[key] = (records, acc)
+    return _RECORDS[key]
+
+
+def markdown(records: dict, dataset: str, accuracy) -> str:
+    """Every table of one dataset as markdown (PA-MPJPE and PCK; Table 1 with and without
+    DTW; the ablations without, as the paper reports them)."""
+    from ..predict import tables
+
+    labels = method_labels()
+    acc = ", ".join(f"{100 * a:.0f} %" for a in accuracy)
+    out = [
+        f"# The memory-guided predictor on {dataset} (preset {PRESET})",
+        "",
+        f"Recogniser test accuracy per seed: {acc}.",
+        "",
+    ]
+    for table, recs in records.items():
+        rows = tables.aggregate(recs)
+        for r in rows:
+            r["method"] = labels.get(r["method"], r["method"])
+        methods = [labels[m] for m in _methods(table)]
+        for metric, unit in (("pa_mpjpe", "mm"), ("pck", "%")):
+            for dtw in (False, True) if table == "table1" else (False,):
+                title = f"{TABLE_TITLES[table]}: {metric.upper().replace('_', '-')}, " + (
+                    "with DTW" if dtw else "without DTW"
+                )
+                out += [
+                    tables.markdown_table(
+                        rows, metric=metric, dtw=dtw, methods=methods, title=title, unit=unit
+                    ),
+                    "",
+                ]
+        if table == "table6":
+            out += [
+                "Levels at or above the recogniser's own accuracy are not reachable by "
+                "relabelling and show –.",
+                "",
+            ]
+    return "\n".join(out)
+
+
+def table_figure(ctx: FigureContext, table: str, dataset: str) -> Figure:
+    from ..predict import tables
+
+    records, acc = dataset_records(ctx, dataset)
+    labels = method_labels()
+    rows = tables.aggregate(records[table])
+    for r in rows:
+        r["method"] = labels.get(r["method"], r["method"])
+    methods = [labels[m] for m in _methods(table)]
+    present = {r["method"] for r in rows}
+    methods = [m for m in methods if m in present]
+    title = f"{TABLE_TITLES[table]} ({dataset}, PA-MPJPE without DTW)"
+    if table == "table6":
+        title += f"; recogniser accuracy {np.mean(acc) * 100:.0f} %"
+    return tables.table_figure(
+        rows, metric="pa_mpjpe", dtw=False, methods=methods, title=title, unit="mm"
+    )
+
+
+def _register_tables():
+    for table in TABLE_TITLES:
+        for dataset in ("synthetic", "cmu"):
+            fid = f"predictor_{table}_{dataset}"
+
+            def draw(ctx: FigureContext, table=table, dataset=dataset) -> Figure:
+                return table_figure(ctx, table, dataset)
+
+            draw.__name__ = fid
+            draw.__qualname__ = fid
+            globals()[fid] = register(fid, title=f"{TABLE_TITLES[table]} ({dataset})")(draw)
+
+
+_register_tables()
+
+
+# --- Figure 4 and the read attention -----------------------------------------------------
+
+
+def _trained(ctx, dataset: str, name: str, seed: int = 0):
+    from ..predict import experiments as E
+    from ..predict import train as T
+
+    result = E.run(dataset, seed, name, PRESET, cache=ctx.cache, progress=True)
+    return T.predictor_from_arrays(result["model"], where=f"run {dataset}/{name}")
+
+
+def shown_windows(windows, classes) -> list[int]:
+    """The first test window of each class in ``classes`` that starts a clip's motion
+    (the window with the most movement among the class's first clip's windows)."""
+    out = []
+    for cls in classes:
+        idx = np.flatnonzero(windows.label == windows.classes.index(cls))
+        motion = [np.abs(np.diff(windows.pose[i], axis=0)).sum() for i in idx]
+        out.append(int(idx[int(np.argmax(motion))]))
+    return out
+
+
+def window_predictions(ctx, dataset: str, index: list[int]):
+    """Truth, PHD-style and full-model futures ``[n, 30, 72]`` (and betas) of test windows."""
+    from ..predict import experiments as E
+    from ..predict import train as T
+
+    c = E.context(dataset, 0, PRESET, cache=ctx.cache)
+    test = c["windows"]["test"].subset(np.asarray(index))
+    top = np.argmax(c["probs"]["test"][np.asarray(index)], -1).astype(np.int32)
+    bank = T.bank_arrays(E.bank_for(dataset, cache=ctx.cache), c["classes"])
+    full, read = T.predict(
+        _trained(ctx, dataset, "full"), test, bank, memory=top, label=top, with_read=True
+    )
+    phd = T.predict(_trained(ctx, dataset, "phd"), test, None, label=top)
+    return (
+        test,
+        {
+            "truth": (test.pose[:, 15:], np.repeat(test.betas[:, None], 30, 1)),
+            "PHD-style": phd[:2],
+            "ours": full[:2],
+        },
+        read,
+        top,
+    )
+
+
+@register("predictor_bodies", title="Predicted bodies: truth, the PHD-style baseline, ours")
+def predictor_bodies(ctx: FigureContext) -> Figure:
+    from ..body.makehuman.build import load_body
+    from ..body.smpl import smpl_forward
+    from ..metrics.errors import TABLE_FRAMES
+    from ..viz.render import render_mesh
+
+    model = load_body()
+    faces = np.asarray(model.faces)
+    fig = Figure(figsize=(13, 15), layout="constrained")
+    fig.suptitle(
+        "Sun et al.'s Figure 4 at toy scale: observed frames 1, 8, 15, then future "
+        "frames 1, 5, 10, 20, 30",
+        x=0.01,
+        ha="left",
+        fontsize=12,
+        color=TITLE_COLOR,
+    )
+    subs = fig.subfigures(4, 1)
+    k = 0
+    for dataset in ("synthetic", "cmu"):
+        from ..predict.data import cached_windows
+
+        w = cached_windows(dataset, cache=ctx.cache)["test"]
+        index = shown_windows(w, SHOWN[dataset])
+        test, rows, _, top = window_predictions(ctx, dataset, index)
+        for i in range(len(index)):
+            sub = subs[k]
+            k += 1
+            obs = test.obs_pose[i][[0, 7, 14]]
+            panels = [("observed", obs, test.obs_betas[i][[0, 7, 14]])]
+            for name, (pose, betas) in rows.items():
+                f = np.asarray(TABLE_FRAMES) - 1
+                panels.append((name, pose[i][f], betas[i][f]))
+            verts = [np.asarray(smpl_forward(model, p, b).vertices) for _, p, b in panels]
+            allv = np.concatenate([v.reshape(-1, 3) for v in verts])
+            bounds = np.stack([allv.min(0), allv.max(0)])
+            axes = sub.subplots(1 + len(rows), 5)
+            for r, ((name, _, _), v) in enumerate(zip(panels, verts)):
+                for c in range(5):
+                    ax = axes[r, c]
+                    ax.set_axis_off()
+                    if c < len(v):
+                        ax.imshow(
+                            render_mesh(
+                                v[c] - v[c].mean(0) + bounds.mean(0),
+                                faces,
+                                view="three_quarter",
+                                window_size=(120, 160),
+                                bounds=bounds,
+                            )
+                        )
+                    if c == 0:
+                        ax.set_title(name, fontsize=8, loc="left")
+            cls = test.classes[int(test.label[i])]
+            sub.suptitle(
+                f"{dataset}: {cls} (recognised as {test.classes[int(top[i])]})", fontsize=10
+            )
+    return fig
+
+
+@register("predictor_attention", title="Where the full model reads: weights over memory items")
+def predictor_attention(ctx: FigureContext) -> Figure:
+    from ..body.makehuman.build import load_body
+    from ..body.skeleton import SMPL_PARENTS
+    from ..predict import experiments as E
+    from ..predict import train as T
+    from ..predict.data import cached_windows
+
+    dataset = "synthetic"
+    w = cached_windows(dataset, cache=ctx.cache)["test"]
+    index = shown_windows(w, SHOWN[dataset][:1])
+    test, _, read, top = window_predictions(ctx, dataset, index)
+    bank = T.bank_arrays(
+        E.bank_for(dataset, cache=ctx.cache),
+        E.context(dataset, 0, PRESET, cache=ctx.cache)["classes"],
+    )
+    weights = read["short"][0]  # [T-1, N]
+    n = int(bank.short_mask[top[0]].sum())
+    weights = weights[:, :n]
+    fig = Figure(figsize=(12, 5), layout="constrained")
+    fig.suptitle(
+        f"Read weights of the short-term memory (Eq. 4) over one "
+        f"{test.classes[int(test.label[0])]} "
+        "test window, and the three items read most",
+        x=0.01,
+        ha="left",
+        fontsize=12,
+        color=TITLE_COLOR,
+    )
+    ax, *item_axes = fig.subplots(1, 4, width_ratios=[3, 1, 1, 1])
+    im = ax.imshow(
+        weights.T,
+        aspect="auto",
+        cmap="magma",
+        origin="lower",
+        extent=(1.5, weights.shape[0] + 1.5, -0.5, n - 0.5),
+    )
+    ax.axvline(15.5, color="white", lw=1, ls="--")
+    ax.set_xlabel("frame predicted (observed up to the dashed line, then rolled out)")
+    ax.set_ylabel("memory item of the recognised class")
+    fig.colorbar(im, ax=ax, label="read weight")
+    from ..estimate.train import joint_basis
+
+    basis = joint_basis(load_body())
+    best = np.argsort(-weights.sum(0))[:3]
+    items = bank.short[top[0]][best]  # [3, Δt, 72]
+    joints = np.asarray(T._joints(basis, items, np.zeros((3, 8, 10), np.float32)))
+    for a, j, b in zip(item_axes, joints, best):
+        for t, frame in enumerate(j):
+            colour = (0.2 + 0.6 * t / len(j),) * 3
+            for c, p in enumerate(SMPL_PARENTS):
+                if p >= 0:
+                    a.plot(
+                        [frame[c, 0] + 0.25 * t, frame[p, 0] + 0.25 * t],
+                        [frame[c, 1], frame[p, 1]],
+                        color=colour,
+                        lw=1,
+                    )
+        a.set_aspect("equal")
+        a.set_axis_off()
+        a.set_title(f"item {b}: total weight {weights[:, b].sum():.1f}", fontsize=9)
+    return fig
