@@ -39,12 +39,21 @@ from ..metrics import TABLE_FRAMES
 
 SCHEMA = "actionkit-predictor-results-v1"
 DATASETS = ("synthetic", "cmu")
-METRICS = ("pa_mpjpe", "pck")
+PREDICTOR_METRICS = ("pa_mpjpe", "pck")
+# ACTOR's chapter writes its records in the same schema (its horizon: the frames scored)
+ACTOR_METRICS = ("fid_train", "fid_test", "accuracy", "diversity", "multimodality")
+METRICS = PREDICTOR_METRICS + ACTOR_METRICS
 GROUP = ("table", "dataset", "method", "metric", "dtw", "horizon")
-METRIC_LABELS = {"pa_mpjpe": "PA-MPJPE", "pck": "PCK"}
-UNITS = {"pa_mpjpe": "mm", "pck": "%"}
-SCALE = {"pa_mpjpe": 1.0, "pck": 100.0}  # record units -> table units
-LOWER_IS_BETTER = {"pa_mpjpe": True, "pck": False}
+METRIC_LABELS = {"pa_mpjpe": "PA-MPJPE", "pck": "PCK", "fid_train": "FID (train)",
+                 "fid_test": "FID (test)", "accuracy": "Accuracy", "diversity": "Diversity",
+                 "multimodality": "Multimodality"}  # fmt: skip
+UNITS = {"pa_mpjpe": "mm", "pck": "%", "fid_train": "", "fid_test": "", "accuracy": "%",
+         "diversity": "", "multimodality": ""}  # fmt: skip
+SCALE = {"pa_mpjpe": 1.0, "pck": 100.0, "fid_train": 1.0, "fid_test": 1.0, "accuracy": 100.0,
+         "diversity": 1.0, "multimodality": 1.0}  # record units -> table units  # fmt: skip
+# None: a "→" metric, closer to the real data's value is better
+LOWER_IS_BETTER = {"pa_mpjpe": True, "pck": False, "fid_train": True, "fid_test": True,
+                   "accuracy": False, "diversity": None, "multimodality": None}  # fmt: skip
 DASH = "–"
 
 

@@ -1,0 +1,438 @@
+"""ACTOR's experiments on the kit's two datasets: the loss-weight sweep (the seed's
+Figure 2) and Real vs Real* (its Tables 1-2, with the truth the seed did not have).
+
+Every number comes from one evaluator per dataset (:mod:`actionkit.actor.evaluate`),
+trained once on crops of the *true* training motions, and every motion it reads is turned
+into joints the same way: :func:`~actionkit.actor.body.to_joints` with β = 0, at
+:data:`EVAL_FRAMES` = 60 frames (ACTOR's protocol).
+
+- **The sweep**: ``(λ_P, λ_V)`` over :data:`CELLS` (the 3 × 3 grid of
+  :data:`SWEEP_VALUES`), trained on true poses.
+- **The sources**: ACTOR trained at ``(1, 1)`` on each source of
+  :data:`~actionkit.actor.data.SOURCES` (the true model is the sweep's ``(1, 1)`` cell).
+- **The Real rows**: crops of the real test motions scored as generated ones are;
+  ``real`` reads the true poses, ``real*<source>`` the test motions as that estimator
+  sees them (the seed's Real*).
+
+A seed ``s`` trains every model of the seed together, in lockstep (:func:`members`: the
+nine cells and the two estimated sources), each from ``jax.random.key(s)``: the same
+initial weights and the same batches in every cell, a paired comparison. The
+evaluation of seed ``s`` repeats :attr:`ExperimentConfig.repetitions` times (fresh samples,
+fresh crops, fresh pairs). A record holds one seed's mean over its repetitions; the
+tables give the mean over seeds and a 95 % Student-t interval over seeds, which covers
+training *and* evaluation noise (a record's ``rep_ci95`` is the interval over its
+repetitions alone). The reference instead prints 1.96 × the variance over repetitions.
+
+Every trained group and every score is cached (arrays and JSON, no pickle).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from flax import nnx
+
+from ..motion.splits import ACTOR_FRAMES
+from . import body as body_module
+from . import data, rows
+from . import evaluate as E
+from . import model as M
+from . import train as T
+from .body import MotionBody, motion_body, to_joints
+from .data import SOURCES, Motions, eval_crops
+
+EVAL_FRAMES = ACTOR_FRAMES  # 60
+SWEEP_VALUES = (0.5, 1.0, 2.0)
+CELLS = tuple((lp, lv) for lp in SWEEP_VALUES for lv in SWEEP_VALUES)
+DURATIONS = (40, 60, 80, 100)  # the generation figure's lengths
+SWEEP_TABLE, SOURCES_TABLE = "actor_sweep", "actor_sources"
+
+
+def cell_name(weights) -> str:
+    """``(1.0, 0.5) -> "lp1_lv0.5"``: a sweep cell's method name in the records."""
+    return f"lp{weights[0]:g}_lv{weights[1]:g}"
+
+
+def source_name(source: str, real: bool) -> str:
+    """The sources table's row names: ``real``, ``real*regressor``, ``actor``,
+    ``actor*refinement``, ..."""
+    base = "real" if real else "actor"
+    return base if source == "true" else f"{base}*{source}"
+
+
+@dataclasses.dataclass(frozen=True)
+class ExperimentConfig:
+    """The sizes of one run of the chapter's experiments.
+
+    Attributes:
+      model: the :data:`~actionkit.actor.model.PRESETS` entry ACTOR is built from.
+      train: the :data:`~actionkit.actor.train.TRAIN_PRESETS` entry it trains with.
+      seeds: training seeds (and evaluation seeds of the Real rows).
+      repetitions: evaluations per seed.
+      per_class: motions generated (or real crops drawn) per class and repetition.
+      reference_per_class: real crops per class whose features FID compares against
+        (drawn once, from the training and from the test split).
+      recogniser_per_class: real training crops per class the evaluator learns from.
+      recogniser_steps: its Adam steps.
+      estimator: the 2D-to-3D preset whose estimates are the estimated sources.
+    """
+
+    model: str = "default"
+    train: str = "default"
+    seeds: int = 3
+    repetitions: int = 20
+    per_class: int = 30
+    reference_per_class: int = 100
+    recogniser_per_class: int = 200
+    recogniser_steps: int = 1500
+    estimator: str = "default"
+
+    def __post_init__(self):
+        if self.model not in M.PRESETS:
+            raise ValueError(f"model: expected one of {sorted(M.PRESETS)}, got {self.model!r}")
+        if self.train not in T.TRAIN_PRESETS:
+            raise ValueError(f"train: expected one of {sorted(T.TRAIN_PRESETS)}, got "
+                             f"{self.train!r}")  # fmt: skip
+        for name in ("seeds", "repetitions", "per_class", "reference_per_class",
+                     "recogniser_per_class", "recogniser_steps"):  # fmt: skip
+            v = getattr(self, name)
+            if not isinstance(v, int) or isinstance(v, bool) or v < 1:
+                raise ValueError(f"{name}: expected a positive int, got {v!r}")
+        if self.per_class < 2:
+            raise ValueError(f"per_class: expected >= 2 (multimodality pairs two motions of a "
+                             f"class), got {self.per_class}")  # fmt: skip
+
+
+PRESETS = {
+    # nbval size: a notebook's sweep in a few minutes on two cores
+    "tiny": ExperimentConfig(
+        model="tiny",
+        train="tiny",
+        seeds=2,
+        repetitions=3,
+        per_class=10,
+        reference_per_class=20,
+        recogniser_per_class=60,
+        recogniser_steps=300,
+    ),  # fmt: skip
+    "default": ExperimentConfig(),
+    "full": ExperimentConfig(
+        model="full",
+        train="full",
+        per_class=100,
+        reference_per_class=300,
+        recogniser_per_class=500,
+        recogniser_steps=5000,
+    ),  # fmt: skip
+}
+
+
+def preset(name: str) -> ExperimentConfig:
+    if name not in PRESETS:
+        raise ValueError(f"preset: expected one of {sorted(PRESETS)}, got {name!r}")
+    return PRESETS[name]
+
+
+# --- joints and the evaluator ------------------------------------------------------------
+
+
+@jax.jit
+def _joints(body: MotionBody, x):
+    return to_joints(body, x)
+
+
+def joints_of(body: MotionBody, x, chunk: int = 512) -> np.ndarray:
+    """Rows ``[N, T, 25, 6]`` -> joints ``[N, T, 24, 3]`` (β = 0), NumPy, in chunks."""
+    x = np.asarray(x, np.float32)
+    if x.ndim != 4 or x.shape[2:] != (25, 6):
+        raise ValueError(f"x: expected [N, T, 25, 6] rows, got {x.shape}")
+    if not len(x):
+        return np.zeros((0, x.shape[1], 24, 3), np.float32)
+    return np.concatenate([np.asarray(_joints(body, jnp.asarray(x[s : s + chunk])))
+                           for s in range(0, len(x), chunk)])  # fmt: skip
+
+
+class Evaluator:
+    """One dataset's frozen recogniser and the real features FID compares against.
+
+    Attributes:
+      recogniser: the trained :class:`~actionkit.actor.evaluate.Recogniser`.
+      train_features, test_features: ``[n, 30]`` features of fixed real crops of the
+        training and test splits.
+      num_classes: ``C``.
+    """
+
+    def __init__(self, recogniser, train_features, test_features, body: MotionBody):
+        self.recogniser = recogniser
+        self.train_features = np.asarray(train_features)
+        self.test_features = np.asarray(test_features)
+        self.body = body
+        self.num_classes = recogniser.config.num_classes
+
+    def features(self, x):
+        """Rows ``[N, 60, 25, 6]`` -> ``(features [N, 30], logits [N, C])``."""
+        return E.features_and_logits(self.recogniser, joints_of(self.body, x))
+
+    def score(self, x, y, key) -> dict:
+        """The five scores (:data:`~actionkit.actor.evaluate.SCORES`) of motions ``x`` meant
+        to be of classes ``y``."""
+        f, lg = self.features(x)
+        return E.score_set(f, lg, y, self.num_classes, key, train_features=self.train_features,
+                           test_features=self.test_features)  # fmt: skip
+
+
+def _recogniser_build(config: dict):
+    return E.Recogniser(E.RecogniserConfig(**config), rngs=nnx.Rngs(0))
+
+
+RECOGNISER_FORMAT = "actionkit-actor-recogniser-v1"
+
+
+def evaluator(dataset: str, true: Mapping[str, Motions], body: MotionBody, config: ExperimentConfig,
+              cache=None, *, progress: bool = False) -> Evaluator:  # fmt: skip
+    """The evaluator of ``dataset`` (cached): trained on ``recogniser_per_class`` random
+    60-frame crops per class of the true training motions (key ``jax.random.key(0)``)."""
+    from .. import cache as cache_module
+    from ..nnx_files import module_from_arrays, module_to_arrays
+
+    cache = cache if cache is not None else cache_module.Cache()
+    c = int(np.max(np.asarray(true["train"].labels))) + 1
+    settings = {"dataset": dataset, "classes": c, "frames": EVAL_FRAMES,
+                "per_class": config.recogniser_per_class, "steps": config.recogniser_steps,
+                "reference": config.reference_per_class,
+                "data": [int(np.asarray(true[s].rows).shape[0])
+                         for s in ("train", "test")]}  # fmt: skip
+
+    def compute():
+        k_train, k_rec, k_ref_train, k_ref_test = jax.random.split(jax.random.key(0), 4)
+        x, y = eval_crops(true["train"], k_train, config.recogniser_per_class, EVAL_FRAMES, c)
+        rec = E.train_recogniser(joints_of(body, x), y, c, k_rec,
+                                 training=E.RecogniserTraining(steps=config.recogniser_steps),
+                                 progress=progress)  # fmt: skip
+        refs = {}
+        for split, k in (("train", k_ref_train), ("test", k_ref_test)):
+            xr, _ = eval_crops(true[split], k, config.reference_per_class, EVAL_FRAMES, c)
+            refs[split] = E.features_and_logits(rec, joints_of(body, xr))[0]
+        arrays = module_to_arrays(rec, format=RECOGNISER_FORMAT,
+                                  config=dataclasses.asdict(rec.config))  # fmt: skip
+        return {
+            "recogniser": arrays,
+            "train_features": refs["train"],
+            "test_features": refs["test"],
+        }
+
+    value = cache.get_or_compute(f"actor_evaluator_{dataset}", settings, compute,
+                                 code=[E, data, body_module, rows])  # fmt: skip
+    rec = module_from_arrays(value["recogniser"], format=RECOGNISER_FORMAT,
+                             build=_recogniser_build, where=f"{dataset} evaluator")[0]  # fmt: skip
+    return Evaluator(rec, value["train_features"], value["test_features"], body)
+
+
+# --- training groups ----------------------------------------------------------------------
+
+
+def _model_config(config: ExperimentConfig, num_classes: int) -> M.ActorConfig:
+    return M.preset_config(config.model, num_classes, max(DURATIONS))
+
+
+def members(sources: bool = True) -> tuple:
+    """The models one seed trains, as ``(source, (λ_P, λ_V))``: the sweep's cells on the
+    true poses, then ``(1, 1)`` on each estimated source when ``sources``."""
+    out = [("true", c) for c in CELLS]
+    if sources:
+        out += [(s, (1.0, 1.0)) for s in SOURCES[1:]]
+    return tuple(out)
+
+
+def trained(dataset: str, train_splits: Mapping[str, Motions], body: MotionBody, group, seed: int,
+            config: ExperimentConfig, cache=None, *, progress: bool = False,
+            with_history: bool = False):  # fmt: skip
+    """ACTOR models of one seed, one per ``(source, (λ_P, λ_V))`` of ``group``, trained
+    together in lockstep (cached); ``train_splits[source]`` is each source's training split
+    (the same clips). Every model starts from ``jax.random.key(seed)``: the same initial
+    weights and batches in every cell. Returns ``{(source, cell): model}``, with
+    ``with_history`` also ``{term: [K, steps]}``."""
+    from .. import cache as cache_module
+
+    cache = cache if cache is not None else cache_module.Cache()
+    group = [(str(src), tuple(float(w) for w in c)) for src, c in group]
+    true = train_splits[group[0][0]]
+    num_classes = int(np.max(np.asarray(true.labels))) + 1
+    mc = _model_config(config, num_classes)
+    tc = T.TRAIN_PRESETS[config.train]
+    settings = {"dataset": dataset, "seed": seed, "group": [[s, list(c)] for s, c in group],
+                "model": dataclasses.asdict(mc), "train": dataclasses.asdict(tc),
+                "estimator": config.estimator if any(s != "true" for s, _ in group) else None,
+                "data": int(np.asarray(true.rows).shape[0]),
+                "vertices": int(body.vertices.shape[0])}  # fmt: skip
+
+    def compute():
+        desc = f"ACTOR {dataset}, seed {seed} ({len(group)} models in lockstep)"
+        models, history = T.train_actors([train_splits[s] for s, _ in group], body, mc,
+                                         [jax.random.key(seed)] * len(group), config=tc,
+                                         weights=[c for _, c in group],
+                                         progress=desc if progress else False)  # fmt: skip
+        return {
+            "models": [T.actor_to_arrays(m) for m in models],
+            "history": {k: np.asarray(v) for k, v in history.items()},
+        }
+
+    value = cache.get_or_compute(f"actor_models_{dataset}", settings, compute,
+                                 code=[T, M, data, rows, body_module])  # fmt: skip
+    models = {member: T.actor_from_arrays(a, where=f"{dataset} seed {seed} {member}")
+              for member, a in zip(group, value["models"])}  # fmt: skip
+    return (models, dict(value["history"])) if with_history else models
+
+
+def dataset_motions(dataset: str, config: ExperimentConfig, cache, *, sources: bool = True,
+                    progress: bool = False):  # fmt: skip
+    """``(classes, {source: {split: Motions}})``: the true poses, and with ``sources`` the
+    estimated ones of ``config.estimator``."""
+    from . import sources as sources_module
+
+    if sources:
+        return sources_module.cached_motions(dataset, cache, config.estimator, progress=progress)
+    classes, true = sources_module.true_motions(dataset, cache)
+    return classes, {"true": true}
+
+
+def seed_models(dataset: str, seed: int, config: ExperimentConfig | str = "default", cache=None,
+                *, sources: bool = True, progress: bool = False) -> dict:  # fmt: skip
+    """One seed's models as :func:`run_dataset` trains them (read from the cache once it
+    has run): ``{(source, (λ_P, λ_V)): model}``."""
+    from ..body.makehuman.build import load_body
+
+    config = preset(config) if isinstance(config, str) else config
+    _, motions = dataset_motions(dataset, config, cache, sources=sources, progress=progress)
+    body = motion_body(load_body())
+    return trained(dataset, {s: m["train"] for s, m in motions.items()}, body, members(sources),
+                   seed, config, cache, progress=progress)  # fmt: skip
+
+
+# --- scoring ------------------------------------------------------------------------------
+
+
+def score_generator(ev: Evaluator, model: M.Actor, key, config: ExperimentConfig) -> list[dict]:
+    """``repetitions`` evaluations of ``model``: each generates ``per_class`` motions of
+    every class at 60 frames and scores them. Returns one score dict per repetition."""
+    c = ev.num_classes
+    labels = np.repeat(np.arange(c, dtype=np.int32), config.per_class)
+    out = []
+    for r in range(config.repetitions):
+        k_gen, k_score = jax.random.split(jax.random.fold_in(key, r))
+        x = T.generate(model, labels, EVAL_FRAMES, k_gen)
+        out.append(ev.score(x, labels, k_score))
+    return out
+
+
+def score_real(ev: Evaluator, motions: Motions, key, config: ExperimentConfig) -> list[dict]:
+    """``repetitions`` evaluations of real test crops (``per_class`` random 60-frame crops
+    of every class per repetition)."""
+    out = []
+    for r in range(config.repetitions):
+        k_crop, k_score = jax.random.split(jax.random.fold_in(key, r))
+        x, y = eval_crops(motions, k_crop, config.per_class, EVAL_FRAMES, ev.num_classes)
+        out.append(ev.score(x, y, k_score))
+    return out
+
+
+def _records(scores: list[dict], *, table: str, method: str, dataset: str, seed: int,
+             config_hash: str, **extra) -> list[dict]:  # fmt: skip
+    from ..predict.tables import check_record, t_interval
+
+    out = []
+    for metric in E.SCORES:
+        values = [s[metric] for s in scores]
+        mean, ci, _, n = t_interval(values)
+        out.append(check_record({
+            "table": table, "method": method, "dataset": dataset, "seed": seed,
+            "metric": metric, "horizon": EVAL_FRAMES, "dtw": False, "value": mean,
+            "config_hash": config_hash, "repetitions": n,
+            "rep_ci95": None if np.isnan(ci) else ci, **extra,
+        }))  # fmt: skip
+    return out
+
+
+# --- a whole dataset ----------------------------------------------------------------------
+
+
+def run_dataset(
+    dataset: str,
+    config: ExperimentConfig | str = "default",
+    cache=None,
+    *,
+    sources: bool = True,
+    progress: bool = False,
+) -> dict:
+    """Train and score everything of ``dataset``: ``{"classes", "sweep": records,
+    "sources": records, "meta"}`` (records in :mod:`actionkit.predict.tables`' schema).
+
+    ``sources=False`` skips the estimated sources (and their Real* rows): no estimator
+    runs, so this is the cheap path the notebooks take.
+    """
+    from .. import cache as cache_module
+    from ..body.makehuman.build import load_body
+    from ..predict.tables import config_hash
+
+    config = preset(config) if isinstance(config, str) else config
+    cache = cache if cache is not None else cache_module.Cache()
+    body = motion_body(load_body())
+    classes, motions = dataset_motions(dataset, config, cache, sources=sources, progress=progress)
+    ev = evaluator(dataset, motions["true"], body, config, cache, progress=progress)
+    h = config_hash(dataclasses.asdict(config))
+    settings = {"dataset": dataset, "config": dataclasses.asdict(config)}
+
+    def scored(name, fn):
+        # a score list per (what, seed), cached as JSON-able numbers
+        def compute():
+            return {"scores": [{k: float(v) for k, v in s.items()} for s in fn()]}
+
+        return cache.get_or_compute(f"actor_scores_{dataset}", {**settings, "what": name},
+                                    compute, code=[E, T, M])["scores"]  # fmt: skip
+
+    sweep_records, source_records = [], []
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=config.seeds, desc=f"ACTOR experiments, {dataset}", unit="seed")
+    group = members(sources)
+    splits = {src: m["train"] for src, m in motions.items()}
+    for s in range(config.seeds):
+        models = trained(dataset, splits, body, group, s, config, cache, progress=progress)
+        for (src, cell), model in models.items():
+            sc = scored(f"{src}/{cell_name(cell)}/{s}", lambda m=model, s=s: score_generator(
+                ev, m, jax.random.key(20_000 + s), config))  # fmt: skip
+            if src == "true":
+                sweep_records += _records(sc, table=SWEEP_TABLE, method=cell_name(cell),
+                                          dataset=dataset, seed=s, config_hash=h,
+                                          lambda_p=cell[0], lambda_v=cell[1])  # fmt: skip
+            if cell == (1.0, 1.0):
+                source_records += _records(sc, table=SOURCES_TABLE,
+                                           method=source_name(src, False), dataset=dataset,
+                                           seed=s, config_hash=h, source=src)  # fmt: skip
+        for src in motions:
+            real = scored(f"real/{src}/{s}", lambda src=src, s=s: score_real(
+                ev, motions[src]["test"], jax.random.key(10_000 + s), config))  # fmt: skip
+            rec = _records(real, table=SOURCES_TABLE, method=source_name(src, True),
+                           dataset=dataset, seed=s, config_hash=h, source=src)  # fmt: skip
+            source_records += rec
+            if src == "true":
+                sweep_records += [{**r, "table": SWEEP_TABLE} for r in rec]
+        if bar is not None:
+            bar.update()
+    if bar is not None:
+        bar.close()
+    meta = {"dataset": dataset, "classes": list(classes), "config": dataclasses.asdict(config),
+            "config_hash": h, "frames": EVAL_FRAMES,
+            "generated_per_class": config.per_class, "real_per_class": config.per_class,
+            "reference_per_class": config.reference_per_class,
+            "seeds": config.seeds, "repetitions": config.repetitions,
+            "vertices": int(body.vertices.shape[0]),
+            "model": dataclasses.asdict(_model_config(config, len(classes))),
+            "train": dataclasses.asdict(T.TRAIN_PRESETS[config.train])}  # fmt: skip
+    return {"classes": classes, "sweep": sweep_records, "sources": source_records, "meta": meta}
