@@ -33,6 +33,7 @@ FIGURE_MODULES: list[str] = [
     "actionkit.figures.memory_figs",
     "actionkit.figures.estimate_figs",
     "actionkit.figures.predict_figs",
+    "actionkit.figures.actor_figs",
 ]
 
 DEFAULT_DPI = 150

@@ -1,0 +1,421 @@
+"""Figures of ACTOR (taught in ``notebooks/07_actor_vae`` and ``08_loss_weight_sweep``).
+
+- the loss-weight sweep per dataset, drawn as the seed's Figure 2: one panel per metric,
+  one bar per ``(λ_P, λ_V)``, the ``(1, 1)`` model outlined, the Real row as a band;
+- Real vs Real* per dataset: the test motions as each estimator sees them, and ACTOR
+  trained on each source, scored by the one evaluator;
+- generated bodies: for every action, one sample at 40, 60, 80 and 100 frames as a
+  filmstrip (plus a GIF of several samples per action beside the PNG);
+- the left/right probe: which side the one-sided synthetic actions use, in the training
+  crops and in the generated samples.
+
+Each dataset's records are written once per process to ``results/actor_sweep_{dataset}
+.json`` and ``results/actor_sources_{dataset}.json`` (the predictor's schema) and as
+markdown to ``actor_tables_{dataset}.md``, with the winners of each metric and the seed's
+claims checked. Everything comes from :mod:`actionkit.actor.experiments` through the
+cache (budget: 30 minutes for both datasets from scratch, given the estimates of chapter
+04).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from .registry import FigureContext, register
+from .style import TITLE_COLOR
+
+PRESET = "default"
+_RESULTS: dict = {}
+ARROWS = {"fid_train": "↓", "fid_test": "↓", "accuracy": "↑", "diversity": "→",
+          "multimodality": "→"}  # fmt: skip
+SOURCE_ROWS = ("real", "real*regressor", "real*refinement", "actor", "actor*regressor",
+               "actor*refinement")  # fmt: skip
+SOURCE_LABELS = {"real": "Real", "real*regressor": "Real* (regressor)",
+                 "real*refinement": "Real* (refinement)", "actor": "ACTOR",
+                 "actor*regressor": "ACTOR* (regressor)",
+                 "actor*refinement": "ACTOR* (refinement)"}  # fmt: skip
+
+
+def dataset_results(ctx: FigureContext, dataset: str) -> dict:
+    """Every record of ``dataset`` (training what the cache lacks), written once per process
+    to ``results/`` and as markdown in ``ctx.out_dir``."""
+    key = (id(ctx.cache), dataset)
+    if key in _RESULTS:
+        return _RESULTS[key]
+    from ..actor import experiments as X
+    from ..predict import tables
+
+    out = X.run_dataset(dataset, PRESET, ctx.cache, progress=True)
+    meta = {**out["meta"], "preset": PRESET,
+            "ci": "mean over seeds ± Student t 95 % half-width, t(0.975, n-1) sd / sqrt(n); "
+                  "a record's rep_ci95 is the same over its evaluation repetitions"}  # fmt: skip
+    if ctx.out_dir is not None:
+        from .._io import atomic_open
+
+        folder = ctx.out_dir / "results"
+        folder.mkdir(parents=True, exist_ok=True)
+        tables.write_results(folder / f"{X.SWEEP_TABLE}_{dataset}.json", out["sweep"], meta)
+        tables.write_results(folder / f"{X.SOURCES_TABLE}_{dataset}.json", out["sources"], meta)
+        with atomic_open(ctx.out_dir / f"actor_tables_{dataset}.md", "w", encoding="utf-8") as fh:
+            fh.write(markdown(out, dataset))
+    _RESULTS[key] = out
+    return out
+
+
+# --- reading the records ---------------------------------------------------------------------
+
+
+def cells_of(records) -> dict:
+    """``{(method, metric): aggregated row}`` of records (:func:`tables.aggregate`)."""
+    from ..predict import tables
+
+    return {(r["method"], r["metric"]): r for r in tables.aggregate(records)}
+
+
+def winners(rows: dict, methods, real: str = "real") -> dict:
+    """Per metric: the best method (FID lowest, accuracy highest, diversity and
+    multimodality closest to the Real row) and whether its 95 % interval clears the
+    runner-up's. ``{metric: {"best", "runner_up", "separated", "value", "real"}}``."""
+    from ..actor.evaluate import SCORES
+
+    out = {}
+    for metric in SCORES:
+        ref = rows[(real, metric)]["mean"]
+
+        def badness(m, metric=metric, ref=ref):
+            v = rows[(m, metric)]["mean"]
+            if ARROWS[metric] == "↓":
+                return v
+            if ARROWS[metric] == "↑":
+                return -v
+            return abs(v - ref)
+
+        ranked = sorted(methods, key=badness)
+        a, b = rows[(ranked[0], metric)], rows[(ranked[1], metric)]
+        ci_a = a["ci95"] if math.isfinite(a["ci95"]) else 0.0
+        ci_b = b["ci95"] if math.isfinite(b["ci95"]) else 0.0
+        overlap = abs(a["mean"] - b["mean"]) <= ci_a + ci_b
+        out[metric] = {"best": ranked[0], "runner_up": ranked[1], "separated": not overlap,
+                       "value": a["mean"], "real": ref}  # fmt: skip
+    return out
+
+
+def _cell_label(method: str) -> str:
+    lp, lv = method[2:].split("_lv")
+    return f"({lp}, {lv})"
+
+
+def _fmt(row, metric: str) -> str:
+    scale = 100.0 if metric == "accuracy" else 1.0
+    ci = row["ci95"]
+    digits = 1 if metric == "accuracy" else 2
+    mean = f"{row['mean'] * scale:.{digits}f}"
+    return mean if not math.isfinite(ci) else f"{mean} ± {ci * scale:.{digits}f}"
+
+
+def markdown(out: dict, dataset: str) -> str:
+    """The sweep and the sources tables of one dataset, with each metric's winner and the
+    seed's claims checked."""
+    from ..actor import experiments as X
+    from ..actor.evaluate import SCORES
+
+    meta = out["meta"]
+    heads = " | ".join(f"{m} {ARROWS[m]}" for m in SCORES)
+    lines = [
+        f"# ACTOR on {dataset} (preset {PRESET})", "",
+        f"Classes: {', '.join(meta['classes'])}. Each cell: mean over {meta['seeds']} "
+        f"training seeds ± the Student-t 95 % half-width over seeds (it covers training and "
+        f"evaluation noise); each seed's value is the mean of {meta['repetitions']} "
+        f"evaluations of {meta['generated_per_class']} generated motions per class at "
+        f"{meta['frames']} frames (the Real rows: as many random real test crops). FID "
+        f"compares with {meta['reference_per_class']} fixed real crops per class of each "
+        f"split; accuracy in %; → : closer to Real is better.", "",
+        "## The loss-weight sweep (λ_P, λ_V)", "",
+        f"| (λ_P, λ_V) | {heads} |", "|---|" + "---:|" * len(SCORES),
+    ]  # fmt: skip
+    rows = cells_of(out["sweep"])
+    methods = [X.cell_name(c) for c in X.CELLS]
+    lines.append("| Real | " + " | ".join(_fmt(rows[("real", m)], m) for m in SCORES) + " |")
+    for m in methods:
+        label = f"**{_cell_label(m)}** (the reference's)" if m == "lp1_lv1" else _cell_label(m)
+        lines.append(f"| {label} | "
+                     + " | ".join(_fmt(rows[(m, s)], s) for s in SCORES) + " |")  # fmt: skip
+    win = winners(rows, methods)
+    lines += ["", "Winners (→ metrics: closest to Real):", ""]
+    for s in SCORES:
+        w = win[s]
+        sep = ("its interval clears the runner-up's" if w["separated"]
+               else "within the intervals of the runner-up")  # fmt: skip
+        lines.append(f"- {s}: {_cell_label(w['best'])} ({sep}, {_cell_label(w['runner_up'])})")
+    claims = [
+        ("(2, 2) best on accuracy", win["accuracy"]["best"] == "lp2_lv2"),
+        ("(2, 2) best on diversity", win["diversity"]["best"] == "lp2_lv2"),
+        ("λ_P > λ_V best on multimodality",
+         float(win["multimodality"]["best"][2:].split("_lv")[0])
+         > float(win["multimodality"]["best"].split("_lv")[1])),
+        ("(1, 1) best on FID (train)", win["fid_train"]["best"] == "lp1_lv1"),
+        ("(1, 1) best on FID (test)", win["fid_test"]["best"] == "lp1_lv1"),
+    ]  # fmt: skip
+    lines += ["", "The seed's claims:", ""]
+    lines += [f"- {c}: {'holds' if ok else 'does not hold'} here" for c, ok in claims]
+    src = cells_of(out["sources"])
+    present = [r for r in SOURCE_ROWS if (r, SCORES[0]) in src]
+    if present:
+        lines += ["", "## Real vs Real*: what estimation costs", "",
+                  f"| row | {heads} |", "|---|" + "---:|" * len(SCORES)]  # fmt: skip
+        for r in present:
+            lines.append(f"| {SOURCE_LABELS[r]} | "
+                         + " | ".join(_fmt(src[(r, s)], s) for s in SCORES) + " |")  # fmt: skip
+    return "\n".join(lines) + "\n"
+
+
+# --- figures ---------------------------------------------------------------------------------
+
+
+def _panel_style(ax, metric: str):
+    from ..predict.tables import METRIC_LABELS
+
+    word = {"↓": "lower is better", "↑": "higher is better", "→": "closer to Real"}[ARROWS[metric]]
+    ax.set_title(f"{METRIC_LABELS[metric]} {ARROWS[metric]}\n{word}", fontsize=10,
+                 color=TITLE_COLOR)  # fmt: skip
+    ax.spines[["top", "right"]].set_visible(False)
+    ax.tick_params(labelsize=8)
+
+
+def _real_band(ax, row, scale: float, label: str = "Real"):
+    m = row["mean"] * scale
+    ci = row["ci95"] * scale if math.isfinite(row["ci95"]) else 0.0
+    ax.axhspan(m - ci, m + ci, color="#999999", alpha=0.25, lw=0)
+    ax.axhline(m, color="#555555", lw=1.2, ls="--", label=label)
+
+
+def sweep_figure(ctx: FigureContext, dataset: str) -> Figure:
+    """The seed's Figure 2 at toy scale: a panel per metric, a bar per ``(λ_P, λ_V)``."""
+    out = dataset_results(ctx, dataset)
+    return draw_sweep(out["sweep"], dataset, out["meta"]["seeds"])
+
+
+def draw_sweep(records, dataset: str, seeds: int) -> Figure:
+    """:func:`sweep_figure` from the sweep's records (e.g. read from ``results/``)."""
+    from ..actor import experiments as X
+    from ..actor.evaluate import SCORES
+    from ..viz.palettes import sequential
+
+    rows = cells_of(records)
+    methods = [X.cell_name(c) for c in X.CELLS]
+    colors = sequential(len(X.SWEEP_VALUES), lightness=(0.45, 0.8))
+    fig = Figure(figsize=(13.5, 3.6), layout="constrained")
+    axes = fig.subplots(1, len(SCORES))
+    x = np.arange(len(methods))
+    for ax, metric in zip(axes, SCORES):
+        scale = 100.0 if metric == "accuracy" else 1.0
+        mean = np.array([rows[(m, metric)]["mean"] for m in methods]) * scale
+        ci = np.array([rows[(m, metric)]["ci95"] for m in methods]) * scale
+        c = [colors[X.SWEEP_VALUES.index(lv)] for _, lv in X.CELLS]
+        bars = ax.bar(x, mean, color=c, yerr=np.nan_to_num(ci), capsize=2,
+                      error_kw={"elinewidth": 1, "ecolor": "#333333"})  # fmt: skip
+        one = methods.index("lp1_lv1")
+        bars[one].set_edgecolor("#c0392b")
+        bars[one].set_linewidth(2.2)
+        _real_band(ax, rows[("real", metric)], scale)
+        ax.set_xticks(x, [_cell_label(m) for m in methods], rotation=60, fontsize=7)
+        _panel_style(ax, metric)
+    axes[0].set_xlabel("(λ_P, λ_V); bar colour: λ_V", fontsize=8)
+    axes[0].legend(fontsize=7, loc="lower right", frameon=False)
+    fig.suptitle(f"ACTOR's loss weights on {dataset}: mean ± 95 % CI over "
+                 f"{seeds} seeds, (1, 1) outlined in red, Real as a band",
+                 x=0.01, ha="left", fontsize=12, color=TITLE_COLOR)  # fmt: skip
+    return fig
+
+
+def sources_figure(ctx: FigureContext, dataset: str) -> Figure:
+    """Real, Real* and ACTOR trained on each source, one panel per metric."""
+    return draw_sources(dataset_results(ctx, dataset)["sources"], dataset)
+
+
+def draw_sources(records, dataset: str) -> Figure:
+    """:func:`sources_figure` from the sources' records."""
+    from ..actor.evaluate import SCORES
+    from ..viz.palettes import categorical
+
+    rows = cells_of(records)
+    shown = [r for r in SOURCE_ROWS if (r, SCORES[0]) in rows]
+    pal = categorical(3)
+    color = {"real": "#888888", "real*regressor": "#b5b5b5", "real*refinement": "#d0d0d0",
+             "actor": pal[0], "actor*regressor": pal[1], "actor*refinement": pal[2]}  # fmt: skip
+    fig = Figure(figsize=(13.5, 3.8), layout="constrained")
+    axes = fig.subplots(1, len(SCORES))
+    x = np.arange(len(shown))
+    for ax, metric in zip(axes, SCORES):
+        scale = 100.0 if metric == "accuracy" else 1.0
+        mean = np.array([rows[(r, metric)]["mean"] for r in shown]) * scale
+        ci = np.nan_to_num(np.array([rows[(r, metric)]["ci95"] for r in shown]) * scale)
+        ax.bar(x, mean, yerr=ci, capsize=2, color=[color[r] for r in shown],
+               error_kw={"elinewidth": 1, "ecolor": "#333333"})  # fmt: skip
+        ax.set_xticks(x, [SOURCE_LABELS[r] for r in shown], rotation=60, ha="right", fontsize=7)
+        _panel_style(ax, metric)
+    fig.suptitle(f"What pose estimation costs ACTOR on {dataset}: Real / Real* (test motions as "
+                 f"each estimator sees them) and ACTOR trained on each source",
+                 x=0.01, ha="left", fontsize=12, color=TITLE_COLOR)  # fmt: skip
+    return fig
+
+
+def _register_tables():
+    for dataset in ("synthetic", "cmu"):
+        for name, fn, title in (
+            ("sweep", sweep_figure, "ACTOR's loss-weight sweep (the seed's Figure 2)"),
+            ("sources", sources_figure, "Real vs Real*: ACTOR on true and estimated poses"),
+        ):
+            fid = f"actor_{name}_{dataset}"
+
+            def draw(ctx, fn=fn, dataset=dataset):
+                return fn(ctx, dataset)
+
+            draw.__name__ = fid
+            draw.__doc__ = fn.__doc__
+            globals()[fid] = register(fid, title=f"{title} ({dataset})")(draw)
+
+
+_register_tables()
+
+
+# --- generated bodies ------------------------------------------------------------------------
+
+
+def generated(ctx: FigureContext, dataset: str, labels, lengths, key, seed: int = 0):
+    """Rows ``[n, max(lengths), 25, 6]`` from the ``(1, 1)`` true-pose model of ``seed``."""
+    from ..actor import experiments as X
+    from ..actor import sources, train
+
+    classes, _ = sources.true_motions(dataset, ctx.cache)
+    model = X.seed_models(dataset, seed, X.preset(PRESET), ctx.cache)[("true", (1.0, 1.0))]
+    return classes, train.generate(model, np.asarray(labels, np.int32), lengths, key)
+
+
+def samples_figure(ctx: FigureContext, dataset: str) -> Figure:
+    """For every action, one generated sample at 40, 60, 80 and 100 frames (five frames each,
+    side view, moved back to its start so the strips line up); a GIF of three samples per
+    action at 100 frames goes beside the PNG."""
+    import jax
+
+    from ..actor import experiments as X
+    from ..actor.rows import rows_to_pose
+    from ..body.makehuman.build import load_body
+    from ..body.smpl import smpl_forward
+    from ..viz.render.motion import render_filmstrip
+
+    model = load_body()
+    faces = np.asarray(model.faces)
+    k_strip, k_gif = jax.random.split(ctx.key)
+    from ..actor import sources
+
+    classes, _ = sources.true_motions(dataset, ctx.cache)
+    c = len(classes)
+    durations = X.DURATIONS
+    labels = np.repeat(np.arange(c), len(durations))
+    lengths = np.tile(np.asarray(durations), c)
+    _, x = generated(ctx, dataset, labels, lengths, k_strip)
+    fig = Figure(figsize=(12.5, 1.15 * c + 0.8), layout="constrained")
+    axes = fig.subplots(c, len(durations), squeeze=False)
+    for i, (y, n) in enumerate(zip(labels, lengths)):
+        pose, transl = rows_to_pose(x[i, :n])
+        verts = np.asarray(smpl_forward(model, pose, transl=transl).vertices)
+        strip = render_filmstrip(verts, faces, frames=5, keep_translation=False, view="side",
+                                 window_size=(150, 210), floor=True)  # fmt: skip
+        ax = axes[y, durations.index(int(n))]
+        ax.imshow(strip)
+        ax.set_xticks([])
+        ax.set_yticks([])
+        for side in ax.spines.values():
+            side.set_visible(False)
+        if durations.index(int(n)) == 0:
+            ax.set_ylabel(classes[y], rotation=0, ha="right", va="center", fontsize=9)
+        if y == 0:
+            ax.set_title(f"{n} frames ({n / 30:.1f} s)", fontsize=10)
+    fig.suptitle(f"ACTOR's samples on {dataset}, (λ_P, λ_V) = (1, 1), seed 0: one per action "
+                 f"and duration", x=0.01, ha="left", fontsize=12, color=TITLE_COLOR)  # fmt: skip
+    if ctx.out_dir is not None:
+        write_gif(ctx, dataset, classes, k_gif)
+    return fig
+
+
+def write_gif(ctx: FigureContext, dataset: str, classes, key, per_class: int = 3,
+              frames: int = 100):  # fmt: skip
+    """``actor_samples_{dataset}.gif``: ``per_class`` samples of every action side by side
+    (columns), the actions stacked (rows), all at ``frames`` frames, played at 30 fps."""
+    from ..actor.rows import rows_to_pose
+    from ..body.makehuman.build import load_body
+    from ..body.smpl import smpl_forward
+    from ..viz.render.motion import render_motion_gif
+
+    model = load_body()
+    faces = np.asarray(model.faces)
+    c = len(classes)
+    labels = np.repeat(np.arange(c), per_class)
+    _, x = generated(ctx, dataset, labels, frames, key)
+    bodies, tiled = [], []
+    v = int(np.asarray(model.v_template).shape[0])
+    for i, y in enumerate(labels):
+        pose, transl = rows_to_pose(x[i])
+        verts = np.asarray(smpl_forward(model, pose, transl=0 * transl).vertices)
+        col, row = i % per_class, c - 1 - int(y)
+        bodies.append(verts + np.array([1.2 * col, 2.1 * row, 0.0], np.float32))
+        tiled.append(faces + v * i)
+    render_motion_gif(np.concatenate(bodies, axis=1), np.concatenate(tiled), ctx.out_dir /
+                      f"actor_samples_{dataset}.gif", fps=30, stride=3, view="front",
+                      window_size=(90 * c + 40, 70 * per_class + 60))  # fmt: skip
+
+
+for _dataset in ("synthetic", "cmu"):
+
+    def _draw(ctx, dataset=_dataset):
+        return samples_figure(ctx, dataset)
+
+    _draw.__name__ = f"actor_samples_{_dataset}"
+    _draw.__doc__ = samples_figure.__doc__
+    globals()[_draw.__name__] = register(
+        _draw.__name__, title=f"ACTOR's samples at 40-100 frames ({_dataset})"
+    )(_draw)
+
+
+# --- the left/right probe --------------------------------------------------------------------
+
+
+@register("actor_sides", title="Which side the one-sided synthetic actions use")
+def actor_sides(ctx: FigureContext) -> Figure:
+    """The share of left-sided motions among training crops and generated samples of each
+    one-sided synthetic action (:func:`actionkit.actor.probes.side_shares`)."""
+    from ..actor import probes
+
+    shares = probes.cached_side_shares("synthetic", PRESET, ctx.cache)
+    if ctx.out_dir is not None:
+        import json
+
+        from .._io import atomic_open
+
+        (ctx.out_dir / "results").mkdir(parents=True, exist_ok=True)
+        with atomic_open(ctx.out_dir / "results" / "actor_sides_synthetic.json", "w",
+                         encoding="utf-8") as fh:  # fmt: skip
+            fh.write(json.dumps({"preset": PRESET, **shares}, indent=1) + "\n")
+    actions = list(shares["actions"])
+    fig = Figure(figsize=(7.5, 3.4), layout="constrained")
+    ax = fig.subplots()
+    x = np.arange(len(actions))
+    train = np.array(shares["train"]) * 100
+    gen = np.array(shares["generated"]) * 100  # [seeds, actions]
+    ax.bar(x - 0.2, train, 0.38, color="#999999", label="training crops")
+    ax.bar(x + 0.2, gen.mean(0), 0.38, color="#3b7dd8", label="generated (mean of seeds)")
+    for s in range(gen.shape[0]):
+        ax.plot(x + 0.2, gen[s], "o", ms=3, color="#1b3d6d")
+    ax.set_xticks(x, actions)
+    ax.set_ylabel("left-sided (%)")
+    ax.set_ylim(0, 100)
+    ax.spines[["top", "right"]].set_visible(False)
+    ax.legend(frameon=False, fontsize=8)
+    ax.set_title(f"Left vs right: {shares['per_class']} crops / samples per action, the side "
+                 f"whose wrist (ankle for kick) travels further",
+                 fontsize=9, color=TITLE_COLOR)  # fmt: skip
+    return fig
