@@ -89,3 +89,19 @@ def test_left_sided_rejects_bad_shapes(body):
         probes.left_sided(body, np.zeros((2, 10, 24, 6)), "wave")
     with pytest.raises(ValueError, match=r"\[N, T, 25, 6\]"):
         X.joints_of(body, np.zeros((10, 25, 6)))
+
+
+def test_dataset_steps_override_only_their_dataset():
+    cfg = X.ExperimentConfig(dataset_steps=(("cmu", 7),))
+    base = X.train_config(cfg, "synthetic")
+    assert base == X.train_config(X.ExperimentConfig(), "synthetic")
+    assert X.train_config(cfg, "cmu").steps == 7
+    assert X.train_config(cfg, "cmu").learning_rate == base.learning_rate
+    # another dataset's cached scores do not depend on the override; this one's do
+    plain = X._score_settings(X.ExperimentConfig(), "synthetic")
+    assert X._score_settings(cfg, "synthetic") == plain
+    assert X._score_settings(cfg, "cmu") == {**plain, "steps": 7}
+    with pytest.raises(ValueError, match="dataset_steps"):
+        X.ExperimentConfig(dataset_steps=(("cmu", 0),))
+    with pytest.raises(ValueError, match="dataset_steps"):
+        X.ExperimentConfig(dataset_steps=("cmu",))

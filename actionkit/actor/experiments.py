@@ -71,6 +71,8 @@ class ExperimentConfig:
     Attributes:
       model: the :data:`~actionkit.actor.model.PRESETS` entry ACTOR is built from.
       train: the :data:`~actionkit.actor.train.TRAIN_PRESETS` entry it trains with.
+      dataset_steps: ``((dataset, steps), ...)``: datasets that train for other than the
+        preset's steps (:func:`train_config`).
       seeds: training seeds (and evaluation seeds of the Real rows).
       repetitions: evaluations per seed.
       per_class: motions generated (or real crops drawn) per class and repetition.
@@ -90,8 +92,14 @@ class ExperimentConfig:
     recogniser_per_class: int = 200
     recogniser_steps: int = 1500
     estimator: str = "default"
+    dataset_steps: tuple = ()
 
     def __post_init__(self):
+        for pair in self.dataset_steps:
+            ok = isinstance(pair, tuple) and len(pair) == 2 and isinstance(pair[0], str)
+            if not ok or not isinstance(pair[1], int) or isinstance(pair[1], bool) or pair[1] < 1:
+                raise ValueError(f"dataset_steps: expected (dataset, steps >= 1) pairs, got "
+                                 f"{self.dataset_steps!r}")  # fmt: skip
         if self.model not in M.PRESETS:
             raise ValueError(f"model: expected one of {sorted(M.PRESETS)}, got {self.model!r}")
         if self.train not in T.TRAIN_PRESETS:
@@ -119,7 +127,10 @@ PRESETS = {
         recogniser_per_class=60,
         recogniser_steps=300,
     ),  # fmt: skip
-    "default": ExperimentConfig(),
+    # CMU's training split is 14 clips: 200 steps of 20 crops are ~290 passes over it,
+    # where the synthetic split's 144 clips get ~55 from 400; the 30-minute budget of both
+    # datasets affords no more (the note on issue 13 has the measured times)
+    "default": ExperimentConfig(dataset_steps=(("cmu", 200),)),
     "full": ExperimentConfig(
         model="full",
         train="full",
@@ -129,6 +140,22 @@ PRESETS = {
         recogniser_steps=5000,
     ),  # fmt: skip
 }
+
+
+def train_config(config: ExperimentConfig, dataset: str) -> T.TrainConfig:
+    """How ``dataset``'s models train: ``config.train``'s preset, with the steps of
+    ``config.dataset_steps`` where it names the dataset."""
+    tc = T.TRAIN_PRESETS[config.train]
+    steps = dict(config.dataset_steps).get(dataset)
+    return tc if steps is None else dataclasses.replace(tc, steps=steps)
+
+
+def _score_settings(config: ExperimentConfig, dataset: str) -> dict:
+    # what decides a score: the config, with the dataset's own steps where they differ
+    # from the preset's (so other datasets' cached scores do not depend on the override)
+    out = {k: v for k, v in dataclasses.asdict(config).items() if k != "dataset_steps"}
+    steps = dict(config.dataset_steps).get(dataset)
+    return out if steps is None else {**out, "steps": steps}
 
 
 def preset(name: str) -> ExperimentConfig:
@@ -263,7 +290,7 @@ def trained(dataset: str, train_splits: Mapping[str, Motions], body: MotionBody,
     true = train_splits[group[0][0]]
     num_classes = int(np.max(np.asarray(true.labels))) + 1
     mc = _model_config(config, num_classes)
-    tc = T.TRAIN_PRESETS[config.train]
+    tc = train_config(config, dataset)
     settings = {"dataset": dataset, "seed": seed, "group": [[s, list(c)] for s, c in group],
                 "model": dataclasses.asdict(mc), "train": dataclasses.asdict(tc),
                 "estimator": config.estimator if any(s != "true" for s, _ in group) else None,
@@ -384,7 +411,7 @@ def run_dataset(
     classes, motions = dataset_motions(dataset, config, cache, sources=sources, progress=progress)
     ev = evaluator(dataset, motions["true"], body, config, cache, progress=progress)
     h = config_hash(dataclasses.asdict(config))
-    settings = {"dataset": dataset, "config": dataclasses.asdict(config)}
+    settings = {"dataset": dataset, "config": _score_settings(config, dataset)}
 
     def scored(name, fn):
         # a score list per (what, seed), cached as JSON-able numbers
@@ -434,5 +461,5 @@ def run_dataset(
             "seeds": config.seeds, "repetitions": config.repetitions,
             "vertices": int(body.vertices.shape[0]),
             "model": dataclasses.asdict(_model_config(config, len(classes))),
-            "train": dataclasses.asdict(T.TRAIN_PRESETS[config.train])}  # fmt: skip
+            "train": dataclasses.asdict(train_config(config, dataset))}  # fmt: skip
     return {"classes": classes, "sweep": sweep_records, "sources": source_records, "meta": meta}
