@@ -297,8 +297,10 @@ def generated(ctx: FigureContext, dataset: str, labels, lengths, key, seed: int 
 
 def samples_figure(ctx: FigureContext, dataset: str) -> Figure:
     """For every action, one generated sample at 40, 60, 80 and 100 frames (five frames each,
-    side view, moved back to its start so the strips line up); a GIF of three samples per
-    action at 100 frames goes beside the PNG."""
+    side view, moved back to its start so the strips line up), at each duration the action's
+    training clips reach (CMU's walks are 85 frames at most: their 100-frame cell says so);
+    a GIF of three samples per action at 100 frames, or the shortest action's longest
+    training clip if less, goes beside the PNG."""
     import jax
 
     from ..actor import experiments as X
@@ -310,9 +312,7 @@ def samples_figure(ctx: FigureContext, dataset: str) -> Figure:
     model = load_body()
     faces = np.asarray(model.faces)
     k_strip, k_gif = jax.random.split(ctx.key)
-    from ..actor import sources
-
-    classes, _ = sources.true_motions(dataset, ctx.cache)
+    classes, longest = longest_clips(ctx, dataset)
     c = len(classes)
     durations = X.DURATIONS
     labels = np.repeat(np.arange(c), len(durations))
@@ -320,26 +320,40 @@ def samples_figure(ctx: FigureContext, dataset: str) -> Figure:
     _, x = generated(ctx, dataset, labels, lengths, k_strip)
     fig = Figure(figsize=(12.5, 1.15 * c + 0.8), layout="constrained")
     axes = fig.subplots(c, len(durations), squeeze=False)
-    for i, (y, n) in enumerate(zip(labels, lengths)):
-        pose, transl = rows_to_pose(x[i, :n])
-        verts = np.asarray(smpl_forward(model, pose, transl=transl).vertices)
-        strip = render_filmstrip(verts, faces, frames=5, keep_translation=False, view="side",
-                                 window_size=(150, 210), floor=True)  # fmt: skip
-        ax = axes[y, durations.index(int(n))]
-        ax.imshow(strip)
+    for ax in axes.flat:
         ax.set_xticks([])
         ax.set_yticks([])
         for side in ax.spines.values():
             side.set_visible(False)
+    for i, (y, n) in enumerate(zip(labels, lengths)):
+        ax = axes[y, durations.index(int(n))]
         if durations.index(int(n)) == 0:
             ax.set_ylabel(classes[y], rotation=0, ha="right", va="center", fontsize=9)
         if y == 0:
             ax.set_title(f"{n} frames ({n / 30:.1f} s)", fontsize=10)
+        if n > longest[y]:  # longer than anything the model saw of this action
+            ax.text(0.5, 0.5, f"longest training clip:\n{longest[y]} frames", ha="center",
+                    va="center", fontsize=8, color="#777777", transform=ax.transAxes)  # fmt: skip
+            continue
+        pose, transl = rows_to_pose(x[i, :n])
+        verts = np.asarray(smpl_forward(model, pose, transl=transl).vertices)
+        strip = render_filmstrip(verts, faces, frames=5, keep_translation=False, view="side",
+                                 window_size=(150, 210), floor=True)  # fmt: skip
+        ax.imshow(strip)
     fig.suptitle(f"ACTOR's samples on {dataset}, (λ_P, λ_V) = (1, 1), seed 0: one per action "
                  f"and duration", x=0.01, ha="left", fontsize=12, color=TITLE_COLOR)  # fmt: skip
     if ctx.out_dir is not None:
-        write_gif(ctx, dataset, classes, k_gif)
+        write_gif(ctx, dataset, classes, k_gif, frames=min(max(durations), min(longest)))
     return fig
+
+
+def longest_clips(ctx: FigureContext, dataset: str):
+    """``(classes, [C] ints)``: each action's longest true training clip, in frames."""
+    from ..actor import sources
+
+    classes, true = sources.true_motions(dataset, ctx.cache)
+    lengths, labels = np.asarray(true["train"].lengths), np.asarray(true["train"].labels)
+    return classes, [int(lengths[labels == i].max()) for i in range(len(classes))]
 
 
 def write_gif(ctx: FigureContext, dataset: str, classes, key, per_class: int = 3,
