@@ -21,8 +21,10 @@ the kit's presets train for minutes, at 1e-2 (a toy-scale change, measured at
 
 Data parallel: :func:`train_step` samples the batch, then runs a :func:`jax.shard_map`
 over a one-axis mesh of every local device; each device takes a slice of the batch,
-and its sums of squares, frame counts and KL are ``psum``-ed, so the loss and the
-gradient are exactly the one-device ones.
+and its sums of squares, frame counts and KL are ``psum``-ed, so the loss is normalised
+as on one device. Each device draws the reparameterisation noise of its own slice (the
+key folded with its index): on several devices the noise, not its distribution, differs
+from a one-device run.
 """
 
 from __future__ import annotations
@@ -83,8 +85,9 @@ class TrainConfig:
 
 # lr 1e-2 at toy scale: measured on synthetic data (32/64/1 layer, no dropout), generated
 # accuracy after 1000 steps was 51 % at 1e-2 and 28 % at 3e-3; the reference's 1e-4 needs
-# its thousands of epochs. 400 steps (35 % at 500 in the same runs) is what the chapter's
-# 30-minute budget affords: 66 models (3 seeds x 11, two datasets) at ~15 model-steps/s
+# its thousands of epochs. 400 steps (35 % at 500 in the same runs) is about what the
+# chapter's budget affords for 66 models (3 seeds x 11, two datasets); CMU's tiny split
+# trains 200 (``experiments.PRESETS``)
 TRAIN_PRESETS = {
     "tiny": TrainConfig(steps=60, learning_rate=1e-2),
     "default": TrainConfig(steps=400, learning_rate=1e-2),
