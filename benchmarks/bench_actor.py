@@ -22,6 +22,7 @@ import numpy as np
 from flax import nnx
 from jax.sharding import NamedSharding
 from jax.sharding import PartitionSpec as P
+from timing import best_time, matmul_roofline
 
 from actionkit.actor import body as B
 from actionkit.actor import data as D
@@ -36,21 +37,6 @@ def random_motions(key, classes: int = 12, per_class: int = 6, frames: int = 120
     rows = R.motion_rows(pose, np.zeros((len(pose), 3), np.float32))
     clips = [rows[i * frames : (i + 1) * frames] for i in range(classes * per_class)]
     return D.motions_from_rows(clips, np.repeat(np.arange(classes), per_class))
-
-
-def roofline(size: int = 2048, repeats: int = 5) -> float:
-    """Best FLOP/s of a ``size x size`` float32 matmul."""
-    a = jax.random.normal(jax.random.key(0), (size, size))
-    f = jax.jit(lambda x: x @ x)
-    f(a).block_until_ready()
-    best = min(_time(lambda: f(a).block_until_ready()) for _ in range(repeats))
-    return 2 * size**3 / best
-
-
-def _time(fn) -> float:
-    t = time.perf_counter()
-    fn()
-    return time.perf_counter() - t
 
 
 def step_rate(motions, body, mc, tc, k: int, steps: int):
@@ -97,9 +83,11 @@ def main():
     many_s, many_flops = step_rate(motions, body, mc, tc, 11, max(2, args.steps // 3))
     model = T.init_actor(mc, jax.random.key(2))
     labels = np.arange(240, dtype=np.int32) % 12
-    T.generate(model, labels, 60, jax.random.key(3))  # compiles
-    gen_s = min(_time(lambda: T.generate(model, labels, 60, jax.random.key(3))) for _ in range(3))
-    peak = roofline()
+    gen_s = best_time(
+        lambda: jax.block_until_ready(T.generate(model, labels, 60, jax.random.key(3))),
+        min_time=0.0,
+    )
+    peak = matmul_roofline()
     print(f"preset {args.preset!r}: latent {mc.latent}, ff {mc.ff}, {mc.heads} heads, "
           f"{mc.layers} layers; batch {tc.batch_size} x {tc.max_frames} frames; L_V on "
           f"{body.vertices.shape[0]} vertices; {len(jax.local_devices())} device(s): "

@@ -18,6 +18,7 @@ import time
 import jax
 import jax.numpy as jnp
 import numpy as np
+from timing import best_time, matmul_roofline
 
 from actionkit.body.smpl import smpl_forward
 from actionkit.body.toy_model import random_model
@@ -25,27 +26,6 @@ from actionkit.body.toy_model import random_model
 
 def flop_per_body(num_vertices: int, num_betas: int) -> float:
     return 2.0 * num_vertices * (3 * 207 + 3 * num_betas + 24 * 12 + 12)
-
-
-def best_time(fn, *, min_time=0.5, max_reps=200) -> float:
-    """Best wall time of ``fn()`` (which must block until done) over repeats."""
-    fn()  # warm caches
-    best, spent, reps = np.inf, 0.0, 0
-    while (spent < min_time or reps < 3) and reps < max_reps:
-        t0 = time.perf_counter()
-        fn()
-        dt = time.perf_counter() - t0
-        best, spent, reps = min(best, dt), spent + dt, reps + 1
-    return best
-
-
-def matmul_rate(n: int = 2048) -> float:
-    """fp32 FLOP/s of a jitted n x n matmul: the roofline the forward pass is held to."""
-    a = jax.random.normal(jax.random.key(0), (n, n), jnp.float32)
-    b = jax.random.normal(jax.random.key(1), (n, n), jnp.float32)
-    mm = jax.jit(jnp.matmul)
-    mm(a, b).block_until_ready()
-    return 2.0 * n**3 / best_time(lambda: mm(a, b).block_until_ready())
 
 
 # --- the same forward pass in plain NumPy (float32, vectorised, BLAS matmuls) ----
@@ -126,7 +106,7 @@ def main(argv=None) -> None:
 
     forward_grad = jax.jit(jax.value_and_grad(loss, argnums=(1, 2)))
 
-    rate = matmul_rate()
+    rate = matmul_roofline()
     flop = flop_per_body(args.vertices, args.betas)
     print(f"device: {jax.devices()[0].device_kind}, jax {jax.__version__}, numpy {np.__version__}")
     print(f"fp32 matmul roofline (2048^3, jitted): {rate / 1e9:.1f} GFLOP/s")

@@ -22,6 +22,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from flax import nnx
+from timing import best_time, matmul_roofline
 
 from actionkit.body.makehuman.build import load_body
 from actionkit.estimate.prior import PriorConfig, fit_prior
@@ -45,21 +46,6 @@ def random_windows(key, n: int, classes: int = 12) -> Windows:
         label=(np.arange(n) % classes).astype(np.int32), clip=np.zeros(n, np.int32),
         start=np.zeros(n, np.int32), classes=tuple(f"c{i}" for i in range(classes)),
         clip_names=("random",))  # fmt: skip
-
-
-def roofline(size: int = 2048, repeats: int = 5) -> float:
-    """Best FLOP/s of a ``size x size`` float32 matmul."""
-    a = jax.random.normal(jax.random.key(0), (size, size))
-    f = jax.jit(lambda x: x @ x)
-    f(a).block_until_ready()
-    best = min(_time(lambda: f(a).block_until_ready()) for _ in range(repeats))
-    return 2 * size**3 / best
-
-
-def _time(fn) -> float:
-    t = time.perf_counter()
-    fn()
-    return time.perf_counter() - t
 
 
 def main():
@@ -98,9 +84,10 @@ def main():
     step_s = (time.perf_counter() - t) / args.steps
 
     trained = nnx.merge(graphdef, state.params, state.rest)
-    T.predict(trained, windows, bank)  # compiles
-    predict_s = min(_time(lambda: T.predict(trained, windows, bank)) for _ in range(3))
-    peak = roofline()
+    predict_s = best_time(
+        lambda: jax.block_until_ready(T.predict(trained, windows, bank)), min_time=0.0
+    )
+    peak = matmul_roofline()
 
     print(
         f"preset {args.preset!r}: latents {config.theta_width}/{config.beta_width}/"
