@@ -131,3 +131,50 @@ def save_npz_with_header(path, arrays: dict) -> Path:
     with atomic_open(path, "wb") as fh:
         np.savez(fh, **arrays)
     return path
+
+
+MAX_HEADER_BYTES = 2**20  # a header is a config and some info: a megabyte is generous
+
+
+def _header_json(npz, path, error, what: str):
+    """The parsed ``header_json`` of an open :class:`~actionkit.safe_npz.NpzReader`."""
+    import json
+
+    import numpy as np
+
+    if "header_json" not in npz:
+        raise error(f"{path}: header_json: missing; not a {what}")
+    head = npz.header("header_json")
+    if head.dtype != np.uint8 or head.ndim != 1 or head.shape[0] > MAX_HEADER_BYTES:
+        raise error(f"{path}: header_json: expected uint8 bytes [N], N <= {MAX_HEADER_BYTES}, "
+                    f"got {head.dtype} {list(head.shape)}")  # fmt: skip
+    try:
+        return json.loads(npz.read("header_json").tobytes().decode("utf-8"))
+    except (UnicodeDecodeError, ValueError, RecursionError) as err:
+        raise error(f"{path}: header_json: not JSON ({str(err)[:100]})") from None
+
+
+def load_npz_with_header(path, *, error: type[Exception], what: str) -> dict:
+    """Read a file of :func:`save_npz_with_header`: its arrays plus ``"header"``, the parsed
+    JSON. No pickle; every member's ``.npy`` header is checked before its bytes are read.
+
+    ``error`` is the reader's format error, ``what`` names the kind of file in its messages
+    ("not a pose prior"). A missing file raises :class:`FileNotFoundError`.
+    """
+    from .safe_npz import NpzReader
+
+    path = Path(path)
+    with NpzReader(path, error=error) as npz:
+        header = _header_json(npz, path, error, what)
+        arrays = npz.read_all([k for k in npz.keys if k != "header_json"])
+    arrays["header"] = header
+    return arrays
+
+
+def load_npz_header(path, *, error: type[Exception], what: str):
+    """Only the parsed header of a file of :func:`save_npz_with_header` (no arrays read)."""
+    from .safe_npz import NpzReader
+
+    path = Path(path)
+    with NpzReader(path, error=error) as npz:
+        return _header_json(npz, path, error, what)

@@ -6,13 +6,14 @@ module is rebuilt from, and free-form info. The reader rebuilds an abstract modu
 config (no parameters are initialised) and checks every key, shape, dtype and value
 against it before anything is merged.
 
-Used by :mod:`actionkit.actor`; the predictor, regressor and classifiers still carry their
-own copies of the same logic (a follow-up moves them here).
+Used by :mod:`actionkit.actor`. The file itself is read by
+:func:`actionkit._io.load_npz_with_header`, which every reader of the kit's model files
+shares; the predictor and the regressor still check their arrays against their own
+module builders (moving them onto :func:`module_from_arrays` is open).
 """
 
 from __future__ import annotations
 
-import json
 from collections.abc import Callable, Mapping
 from pathlib import Path
 
@@ -92,16 +93,7 @@ def save_module(path, module: nnx.Module, *, format: str, config: Mapping,
 def load_module(path, *, format: str, build: Callable[[dict], nnx.Module],
                 error: type[ValueError] = ModuleFormatError):  # fmt: skip
     """Read a file of :func:`save_module` (no pickle; checked). Returns ``(module, header)``."""
-    from .safe_npz import NpzReader
+    from ._io import load_npz_with_header
 
-    path = Path(path)
-    with NpzReader(path, error=error) as npz:
-        if "header_json" not in npz:
-            raise error(f"{path}: header_json: missing; not a {format!r} file")
-        arrays = {k: npz.read(k) for k in npz.keys}
-    raw = arrays.pop("header_json")
-    try:
-        arrays["header"] = json.loads(np.asarray(raw, np.uint8).tobytes().decode("utf-8"))
-    except (UnicodeDecodeError, ValueError, RecursionError) as err:
-        raise error(f"{path}: header_json: not JSON ({str(err)[:100]})") from None
+    arrays = load_npz_with_header(path, error=error, what=f"{format!r} file")
     return module_from_arrays(arrays, format=format, build=build, where=str(path), error=error)

@@ -51,7 +51,6 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import json
 import math
 from collections.abc import Mapping
 from pathlib import Path
@@ -323,21 +322,9 @@ def _checked(arrays, key, shape, where) -> np.ndarray:
 
 def load_prior(path) -> PosePrior:
     """Read a prior written by :meth:`PosePrior.save`; :class:`PriorFormatError` otherwise."""
-    from ..safe_npz import NpzReader
+    from .._io import load_npz_with_header
 
-    path = Path(path)
-    with NpzReader(path, error=PriorFormatError) as npz:
-        if "header_json" not in npz:
-            raise PriorFormatError(f"{path}: header_json: missing; not a pose prior")
-        arrays = {k: npz.read(k) for k in npz.keys}
-    raw = arrays.pop("header_json")
-    if raw.dtype != np.uint8 or raw.ndim != 1:
-        raise PriorFormatError(f"{path}: header_json: expected uint8 bytes [N], "
-                               f"got {raw.dtype} {list(raw.shape)}")  # fmt: skip
-    try:
-        arrays["header"] = json.loads(raw.tobytes().decode())
-    except (UnicodeDecodeError, ValueError, RecursionError) as err:
-        raise PriorFormatError(f"{path}: header_json: not JSON ({str(err)[:100]})") from None
+    arrays = load_npz_with_header(path, error=PriorFormatError, what="pose prior")
     return PosePrior.from_arrays(arrays, where=str(path))
 
 

@@ -47,7 +47,6 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import json
 import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -567,38 +566,22 @@ def save_regressor(regressor: Regressor, path, info: Mapping | None = None) -> P
     return save_npz_with_header(path, regressor_to_arrays(regressor, info))
 
 
-MAX_HEADER_BYTES = 2**20
-
-
 def load_regressor(path) -> Regressor:
     """Read a file of :func:`save_regressor` (checked, no pickle; see
     :func:`regressor_from_arrays`); :class:`RegressorFormatError` otherwise."""
-    from ..safe_npz import NpzReader
+    from .._io import load_npz_with_header
 
-    path = Path(path)
-    with NpzReader(path, error=RegressorFormatError) as npz:
-        if "header_json" not in npz:
-            raise RegressorFormatError(f"{path}: header_json: missing; not a pose regressor")
-        head = npz.header("header_json")
-        if head.dtype != np.uint8 or head.ndim != 1 or head.shape[0] > MAX_HEADER_BYTES:
-            raise RegressorFormatError(f"{path}: header_json: expected at most "
-                                       f"{MAX_HEADER_BYTES} bytes as uint8")  # fmt: skip
-        arrays = {k: npz.read(k) for k in npz.keys}
-    raw = arrays.pop("header_json")
-    try:
-        arrays["header"] = json.loads(raw.tobytes().decode("utf-8"))
-    except (UnicodeDecodeError, ValueError, RecursionError) as err:
-        raise RegressorFormatError(f"{path}: header_json: not JSON ({str(err)[:100]})") from None
+    arrays = load_npz_with_header(path, error=RegressorFormatError, what="pose regressor")
     return regressor_from_arrays(arrays, where=str(path))
 
 
 def regressor_info(path) -> dict:
     """The ``info`` a file of :func:`save_regressor` was written with (no arrays read)."""
-    from ..safe_npz import NpzReader
+    from .._io import load_npz_header
 
-    with NpzReader(Path(path), error=RegressorFormatError) as npz:
-        raw = npz.read("header_json")
-    return dict(json.loads(raw.tobytes().decode("utf-8")).get("info", {}))
+    header = load_npz_header(path, error=RegressorFormatError, what="pose regressor")
+    info = header.get("info", {}) if isinstance(header, dict) else {}
+    return dict(info) if isinstance(info, dict) else {}
 
 
 # --- evaluation ------------------------------------------------------------------------------

@@ -20,7 +20,6 @@ Taught in ``notebooks/03_memory_bank.ipynb``.
 from __future__ import annotations
 
 import dataclasses
-import json
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
@@ -245,18 +244,9 @@ def _checked(arrays, key, shape, kinds, where) -> np.ndarray:
 
 def load_bank(path) -> MemoryBank:
     """Read a bank written by :meth:`MemoryBank.save`; :class:`BankFormatError` otherwise."""
-    from ..safe_npz import NpzReader
+    from .._io import load_npz_with_header
 
-    path = Path(path)
-    with NpzReader(path, error=BankFormatError) as npz:
-        if "header_json" not in npz:
-            raise BankFormatError(f"{path}: header_json: missing; not a memory bank")
-        arrays = {k: npz.read(k) for k in npz.keys}
-    raw = arrays.pop("header_json")
-    try:
-        arrays["header"] = json.loads(raw.astype(np.uint8).tobytes().decode())
-    except (UnicodeDecodeError, ValueError, RecursionError) as err:
-        raise BankFormatError(f"{path}: header_json: not JSON ({str(err)[:100]})") from None
+    arrays = load_npz_with_header(path, error=BankFormatError, what="memory bank")
     return MemoryBank.from_arrays(arrays, where=str(path))
 
 

@@ -37,7 +37,6 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import json
 from collections.abc import Mapping
 from pathlib import Path
 from typing import NamedTuple
@@ -730,16 +729,7 @@ def save_predictor(model: M.Predictor, path, info: Mapping | None = None) -> Pat
 
 def load_predictor(path) -> M.Predictor:
     """Read a file of :func:`save_predictor` (no pickle; checked)."""
-    from ..safe_npz import NpzReader
+    from .._io import load_npz_with_header
 
-    path = Path(path)
-    with NpzReader(path, error=PredictorFormatError) as npz:
-        if "header_json" not in npz:
-            raise PredictorFormatError(f"{path}: header_json: missing; not a predictor")
-        arrays = {k: npz.read(k) for k in npz.keys}
-    raw = arrays.pop("header_json")
-    try:
-        arrays["header"] = json.loads(np.asarray(raw, np.uint8).tobytes().decode("utf-8"))
-    except (UnicodeDecodeError, ValueError, RecursionError) as err:
-        raise PredictorFormatError(f"{path}: header_json: not JSON ({str(err)[:100]})") from None
+    arrays = load_npz_with_header(path, error=PredictorFormatError, what="predictor")
     return predictor_from_arrays(arrays, where=str(path))
