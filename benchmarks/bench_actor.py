@@ -8,7 +8,10 @@ measured in this process.
 Inputs are random clips of the real shapes (12 classes, 100-frame crops, the L_V vertex
 subset of the kit's body), so the numbers need no cache. The roofline is the best float32
 FLOP/s of a large square matmul here (XLA's own, jitted); the step's FLOP count is XLA's
-cost analysis of the compiled step (sampling, forward, backward, update).
+cost analysis of the compiled step (sampling, forward, backward, update). Last, where one
+model's gradient goes: the transformer alone, L_V (both the prediction's and the target's
+vertices) alone, the target's vertices alone, and L_V under the lockstep's vmap over
+models, each jitted on the same batch.
 """
 
 from __future__ import annotations
@@ -70,6 +73,42 @@ def step_rate(motions, body, mc, tc, k: int, steps: int):
     return (time.perf_counter() - t) / steps, flops
 
 
+def step_breakdown(motions, body, mc, tc) -> dict[str, float]:
+    """Seconds of one model's pieces on one batch: the transformer's gradient (rows loss
+    only), L_V's gradient with respect to the predicted rows (targets included), the
+    targets' vertices alone, L_V again under a ``vmap`` over a model axis of size 1 (as
+    :func:`~actionkit.actor.train.train_step` runs it), and the whole loss's gradient."""
+    model = T.init_actor(mc, jax.random.key(1))
+    x, mask, y = D.sample_batch(motions, jax.random.key(2), tc.batch_size, tc.max_frames,
+                                tc.min_frames, mc.num_classes)  # fmt: skip
+    graphdef, params, rest = nnx.split(model, nnx.Param, ...)
+    key = jax.random.key(3)
+
+    def transformer(p):
+        xhat, mu, logvar = nnx.merge(graphdef, p, rest, copy=True)(x, mask, y, key)
+        return jnp.sum((xhat - x) ** 2) + jnp.sum(M.kl_divergence(mu, logvar))
+
+    def targets():
+        return B.to_vertices(body, R.safe_rows(x, mask), translate=False)
+
+    def vertex_loss(xhat):
+        v_hat = B.to_vertices(body, R.safe_rows(xhat, mask), translate=False)
+        return jnp.sum((v_hat - jax.lax.stop_gradient(targets())) ** 2)
+
+    def whole(p):
+        return T.loss(nnx.merge(graphdef, p, rest, copy=True), body, x, mask, y, key)[0]
+
+    pieces = {"transformer (fwd + bwd)": (jax.jit(jax.grad(transformer)), params),
+              "L_V (fwd + bwd, targets included)": (jax.jit(jax.grad(vertex_loss)), x),
+              "L_V targets alone (fwd)": (jax.jit(lambda _: targets()), x),
+              # the lockstep step vmaps over models: the same L_V with a model axis of 1
+              "L_V under vmap over models (K = 1)": (jax.jit(jax.vmap(jax.grad(vertex_loss))),
+                                                     x[None]),
+              "whole loss (fwd + bwd)": (jax.jit(jax.grad(whole)), params)}  # fmt: skip
+    return {name: best_time(lambda f=f, a=a: jax.block_until_ready(f(a)), min_time=1.0)
+            for name, (f, a) in pieces.items()}  # fmt: skip
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--preset", default="default", choices=list(M.PRESETS))
@@ -103,6 +142,11 @@ def main():
           f"{many_flops / many_s / 1e9:8.2f} GFLOP/s (eleven); matmul roofline here "
           f"{peak / 1e9:8.1f} GFLOP/s; ratios {one_flops / one_s / peak:.4f}, "
           f"{many_flops / many_s / peak:.4f}")  # fmt: skip
+    parts = step_breakdown(motions, body, mc, tc)
+    whole = parts["whole loss (fwd + bwd)"]
+    print("one model's gradient, piece by piece (jitted alone, same batch):")
+    for name, seconds in parts.items():
+        print(f"  {name:>36}: {1000 * seconds:7.1f} ms ({seconds / whole:4.0%} of the whole)")
 
 
 if __name__ == "__main__":
