@@ -580,8 +580,7 @@ def regressor_info(path) -> dict:
     from .._io import load_npz_header
 
     header = load_npz_header(path, error=RegressorFormatError, what="pose regressor")
-    info = header.get("info", {}) if isinstance(header, dict) else {}
-    return dict(info) if isinstance(info, dict) else {}
+    return dict(header.get("info", {}))
 
 
 # --- evaluation ------------------------------------------------------------------------------
