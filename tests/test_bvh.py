@@ -9,6 +9,7 @@ from numerics import assert_close, assert_near
 from scipy.spatial.transform import Rotation
 
 from actionkit.motion.bvh import BVHError, BVHMotion, bvh_positions, parse_bvh, read_bvh, write_bvh
+from actionkit.motion.cmu import read_manifest
 
 CMU = Path(__file__).resolve().parents[2] / "shared" / "data" / "cmu"
 
@@ -142,11 +143,15 @@ def test_broken_files_name_the_line(broken, message):
 
 @pytest.mark.skipif(not CMU.exists(), reason="the shared CMU clips are not here")
 def test_every_shared_clip_reads():
+    # the folder holds exactly the files its manifest lists (the count grows between releases)
+    rows = read_manifest(CMU)
     files = sorted(CMU.glob("*/*.bvh"))
-    assert len(files) == 35
+    assert sorted(f.relative_to(CMU).as_posix() for f in files) == sorted(r["file"] for r in rows)
+    frames = {r["file"]: int(r["frames"]) for r in rows}
     names = set()
     for f in files:
         m = read_bvh(f)
+        assert m.num_frames == frames[f.relative_to(CMU).as_posix()]
         assert len(m.joint_names) == 31 and m.num_frames > 100
         assert m.motion.shape == (m.num_frames, 6 + 3 * 30)
         names.add(m.joint_names[0])

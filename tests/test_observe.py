@@ -46,7 +46,7 @@ def _bytes(clip):
 
 
 def test_shapes_dtypes_and_meta(cmu, observed, tmp_path):
-    assert [c.name for c in observed] == [c.name for c in cmu] and len(observed) == 35
+    assert [c.name for c in observed] == [c.name for c in cmu] and len(observed) == len(cmu)
     for raw, seen in zip(cmu, observed):
         t = raw.num_frames
         assert raw.camera is None and raw.keypoints2d is None  # the source is left alone

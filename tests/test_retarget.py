@@ -108,12 +108,29 @@ def test_real_clip_retargets(body):
     )
 
 
+def test_added_clip_reads_and_retargets_from_the_package_alone(body, tmp_path, monkeypatch):
+    # walk/07_12 came with the 25 clips added after the first release; its copy ships in
+    # the package, so this runs on a machine without the shared clip folder
+    monkeypatch.setenv("ACTIONKIT_CMU_DIR", str(tmp_path))  # an empty folder: the package only
+    motion = cmu.read_bvh(cmu.sample_bvh("walk/07_12.bvh"))
+    assert len(motion.joint_names) == 31 and motion.num_frames == 264
+    target = cmu.load_cmu_joints("walk/07_12.bvh")  # T-pose frame dropped, 120 -> 30 fps
+    assert target.shape == ((264 - 1) // 4, NUM_JOINTS, 3)
+    weights = np.array([cmu.JOINT_WEIGHTS.get(n, 1.0) for n in SMPL_JOINT_NAMES])
+    pose, _, transl, report = retarget(target[:40], body, weights=weights, config=FAST,
+                                       progress=False)  # fmt: skip
+    assert pose.shape == (40, 72) and np.isfinite(pose).all() and np.isfinite(transl).all()
+    assert_near(report["mean_mm"], 0.0, atol=30.0, err_msg=str(report),
+                why="CMU joints are not SMPL's: mean joint error (mm) of an added clip's fit")
+
+
 @pytest.mark.skipif(not HAVE_PACKAGE, reason="run `actionkit build-cmu` first")
 def test_packaged_dataset():
     clips = cmu.load_cmu_clips()
     manifest = cmu.load_manifest()
-    assert len(clips) == 35 and len({c.action for c in clips}) == 8
-    assert len(manifest["clips"]) == 35
+    assert len(clips) == len(manifest["clips"]) and len({c.action for c in clips}) == 8
+    if HAVE_CMU:  # every clip of the shared folder is packaged, in its manifest's order
+        assert [e["file"] for e in manifest["clips"]] == [r["file"] for r in cmu.read_manifest()]
     for clip, entry in zip(clips, manifest["clips"]):
         assert clip.name == entry["name"] and clip.fps == 30 and clip.num_frames == entry["frames"]
         assert clip.pose.dtype == np.float32 and np.all(np.isfinite(clip.pose))

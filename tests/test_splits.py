@@ -47,9 +47,10 @@ def test_the_cmu_clips_are_what_the_plan_was_decided_on(cmu_clips):
     for c in cmu_clips:
         got.setdefault(c.action, []).append((c.subject, c.num_frames))
         assert c.fps == 30
-    assert {a: len(v) for a, v in got.items()} == {"basketball": 6, "climb": 3, "dance": 6,
+    assert {a: len(v) for a, v in got.items()} == {"basketball": 9, "climb": 13, "dance": 13,
                                                    "jump": 4, "punch": 1, "run": 6,
-                                                   "swordplay": 3, "walk": 6}  # fmt: skip
+                                                   "swordplay": 3, "walk": 11}  # fmt: skip
+    assert len(splits.FIRST_RELEASE) == 35 and {c.name for c in cmu_clips} >= splits.FIRST_RELEASE
     assert sorted(t for _, t in got["run"]) == [32, 34, 35, 37, 38, 43]
     assert {s for s, _ in got["walk"]} == {"cmu02", "cmu07", "cmu08"}
     assert {s for s, _ in got["jump"]} == {"cmu01", "cmu02", "cmu16"}
@@ -66,9 +67,10 @@ def test_synthetic_plan_is_the_subject_splits(syn, syn_clips):
 
 def test_cmu_rules_per_class(cmu):
     rules = {a: r.rule for a, r in cmu.rules.items()}
-    assert rules == {"basketball": "by clip", "climb": "by clip", "dance": "by clip",
-                     "jump": "by subject", "punch": "by time", "run": "by clip",
-                     "swordplay": "by clip", "walk": "by subject"}  # fmt: skip
+    assert rules == {"basketball": "by clip + added", "climb": "by clip + added",
+                     "dance": "by clip + added", "jump": "by subject", "punch": "by time",
+                     "run": "by clip", "swordplay": "by clip",
+                     "walk": "by subject + added"}  # fmt: skip
     assert splits.MIN_SUBJECTS == 3 and "fewer than 3" in cmu.rules["run"].why
 
 
@@ -102,7 +104,7 @@ def test_by_subject_classes_never_share_a_subject(cmu, cmu_clips, syn, syn_clips
             seen = [{c.subject for c in plan.clips(clips, s) if c.action == action}
                     for s in splits.SPLIT_NAMES]  # fmt: skip
             assert all(seen) and sum(map(len, seen)) == len(set().union(*seen)), action
-    assert cmu.rules["walk"].why.endswith("cmu02 | cmu07 | cmu08")
+    assert "cmu02 | cmu07 | cmu08;" in cmu.rules["walk"].why
 
 
 def test_by_clip_splits_are_deterministic(cmu, cmu_clips):
@@ -114,10 +116,45 @@ def test_by_clip_splits_are_deterministic(cmu, cmu_clips):
                   for s in splits.SPLIT_NAMES}  # fmt: skip
     assert basketball == {
         "train": ["cmu/basketball/06_02", "cmu/basketball/06_03", "cmu/basketball/06_06",
-                  "cmu/basketball/06_08"],
+                  "cmu/basketball/06_08", "cmu/basketball/06_11", "cmu/basketball/06_12",
+                  "cmu/basketball/06_13"],
         "validation": ["cmu/basketball/06_14"],
         "test": ["cmu/basketball/06_15"],
     }  # fmt: skip
+
+
+def test_the_first_release_keeps_its_split(cmu, cmu_clips):
+    # the 35 clips of the first release are split as they were before any clip was added,
+    # so their test clips stay a fixed test set
+    first = [c for c in cmu_clips if c.name in splits.FIRST_RELEASE]
+    alone = splits.cmu_plan(first)
+    for name, split in alone.assignment.items():
+        assert cmu.assignment[name] == split, name
+    assert sorted(splits.first_release_test(cmu)) == sorted(
+        n for n, s in alone.assignment.items() if s == "test")
+    assert sorted(splits.first_release_test(cmu)) == [
+        "cmu/basketball/06_15", "cmu/climb/01_14", "cmu/dance/05_14", "cmu/jump/16_01_cmunames",
+        "cmu/jump/16_02_cmunames", "cmu/punch/02_05[370:463]", "cmu/run/09_09",
+        "cmu/swordplay/02_09", "cmu/walk/08_01", "cmu/walk/08_03"]  # fmt: skip
+
+
+def test_added_clips_go_where_their_class_needs_frames():
+    # class a: three fixed clips of 100 frames (train, validation, test), then added ones
+    fixed = {"x/a/1", "x/a/2", "x/a/3"}
+    clips = [toy(n, "a", "p", 100) for n in sorted(fixed)]
+    clips += [toy("x/a/4", "a", "p", 300), toy("x/a/5", "a", "p", 100),
+              toy("x/a/6", "a", "p", 100)]  # fmt: skip
+    plan = splits.cmu_plan(clips, fixed=fixed)
+    # 800 frames: 480 / 160 / 160 wanted; 4 -> train (380 short), then 5 and 6 -> train
+    # (80 short vs 60 and 60), then validation (60 short vs test's 60: the tie to validation)
+    assert [plan.assignment[f"x/a/{i}"] for i in range(1, 7)] == [
+        "train", "validation", "test", "train", "train", "validation"]
+    assert "added" in plan.rules["a"].rule
+    # a class with no fixed clip is split by the first release's rule alone
+    other = [toy(f"x/b/{i}", "b", "q", 50) for i in range(4)]
+    plan = splits.cmu_plan(clips + other, fixed=fixed)
+    assert [plan.assignment[f"x/b/{i}"] for i in range(4)] == [
+        "train", "train", "validation", "test"]
 
 
 def test_a_class_of_two_clips_says_its_validation_split_is_empty():

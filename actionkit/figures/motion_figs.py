@@ -25,7 +25,7 @@ from .registry import FigureContext, register
 
 SYNTHETIC_TITLE = "Synthetic actions: one clip per class, five frames each"
 CMU_TITLE = "CMU motion capture retargeted onto the kit's body: one clip per action"
-ERROR_TITLE = "Retargeting error per joint over the 35 CMU clips"
+ERROR_TITLE = "Retargeting error of the CMU clips, per joint and per clip"
 CMU_DATA = DATA_DIR / "cmu"
 
 
@@ -113,12 +113,13 @@ def joint_errors(manifest) -> tuple[np.ndarray, np.ndarray]:
 @register("retarget_error", title=ERROR_TITLE)
 def retarget_error(ctx: FigureContext) -> Figure:
     """Per-joint mean (bars, over clips) and worst-clip max (ticks) retargeting error."""
+    from ..motion.splits import FIRST_RELEASE
     from ..viz import palettes
 
     _, manifest = load_cmu()
     mean, peak = joint_errors(manifest)
-    fig = Figure(figsize=(11, 4.2), layout="constrained")
-    ax = fig.add_subplot()
+    fig = Figure(figsize=(11, 7.6), layout="constrained")
+    ax, ax_clip = fig.subplots(2, 1, height_ratios=[4.2, 3.0])
     x = np.arange(len(SMPL_JOINT_NAMES))
     colors = palettes.joint_colors()
     ax.bar(x, mean.mean(0), color=colors, edgecolor="#333333", lw=0.5, label="mean over clips")
@@ -131,8 +132,28 @@ def retarget_error(ctx: FigureContext) -> Figure:
     ax.grid(axis="y", color="#e6e6e6", lw=0.8)
     ax.legend(frameon=False, fontsize=9, loc="upper left")
     overall = mean.mean()
-    ax.set_title(f"{ERROR_TITLE} (overall mean {overall:.1f} mm)", loc="left", fontsize=12,
+    ax.set_title(f"Retargeting error per joint over the {len(mean)} CMU clips "
+                 f"(overall mean {overall:.1f} mm)", loc="left", fontsize=12,
                  color="#222222")  # fmt: skip
+    # per clip: its mean over joints and frames, the first release's clips apart from the added
+    rows = manifest["clips"]
+    first = np.array([r["name"] in FIRST_RELEASE for r in rows])
+    order = np.lexsort(([r["name"] for r in rows], ~first))
+    per_clip = np.array([r["mean_mm"] for r in rows])[order]
+    shade = np.where(first[order], "#8c8c8c", "#3b7dd8")
+    ax_clip.bar(np.arange(len(rows)), per_clip, color=shade, edgecolor="#333333", lw=0.4)
+    ax_clip.set_xticks(
+        np.arange(len(rows)),
+        [rows[i]["name"].removeprefix("cmu/") for i in order],
+        rotation=90,
+        fontsize=6,
+    )
+    ax_clip.set_ylabel("mean joint error (mm)")
+    ax_clip.grid(axis="y", color="#e6e6e6", lw=0.8)
+    ax_clip.set_title(f"per clip: the first release's {first.sum()} (grey, max "
+                      f"{per_clip[: first.sum()].max():.1f} mm) and the {(~first).sum()} added "
+                      f"(blue, max {per_clip[first.sum():].max() if (~first).any() else 0:.1f} mm)",
+                      loc="left", fontsize=10, color="#222222")  # fmt: skip
     return fig
 
 

@@ -1,7 +1,7 @@
 """The kit's two datasets as the memory chapter uses them, and their cached banks.
 
 :func:`dataset_clips` gives every clip of ``"synthetic"`` (the generator's
-default dataset, fixed key) or ``"cmu"`` (the 35 retargeted clips) with its split
+default dataset, fixed key) or ``"cmu"`` (the retargeted CMU clips) with its split
 plan (:mod:`actionkit.motion.splits`); :func:`training_clips` the training split,
 which alone feeds the banks. :func:`cached_bank` builds a bank through the result
 cache, keyed by its config, the data and the code, so the figures command and the

@@ -128,7 +128,7 @@ class ClipFormatError(ValueError):
     """A clip file is malformed (names the file, the clip and the key)."""
 
 
-MAX_INDEX_BYTES = 64 * 2**20  # the 35-clip CMU index is 10 kB
+MAX_INDEX_BYTES = 64 * 2**20  # the 60-clip CMU index is ~20 kB
 _FLOAT_ARRAYS = ("pose", "betas", "transl", "camera", "keypoints2d")
 
 

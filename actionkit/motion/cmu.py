@@ -1,6 +1,6 @@
 """The CMU motion-capture clips, retargeted onto the kit's SMPL body.
 
-Source: 35 BVH clips of the CMU Graphics Lab Motion Capture Database (see
+Source: the BVH clips (60 in the shared folder) of the CMU Graphics Lab Motion Capture Database (see
 ``MANIFEST.csv`` and ``LICENSE_PROVENANCE.md`` in the CMU folder). Facts used
 here: 120 fps (even where a header says 30), positions x 0.056444 = metres,
 Y up, the subjects face +Z with left = +x like the kit body, and frame 0 of the
@@ -108,6 +108,7 @@ SAMPLES = {
     "jump/02_04.bvh": "jump_02_04.bvh",  # a jump with a true 120 fps header
     "jump/16_01_cmunames.bvh": "jump_16_01_cmunames.bvh",  # ASF names, header says 30 fps
     "jump/16_02_cmunames.bvh": "jump_16_02_cmunames.bvh",
+    "walk/07_12.bvh": "walk_07_12.bvh",  # a clip of the second release: its smoke test
 }
 SAMPLE_BVH = DATA_DIR / "bvh" / SAMPLES["walk/02_01.bvh"]
 
@@ -268,7 +269,8 @@ def licence_text(root=None) -> str:
     """The CMU licence and provenance, plus what this folder holds and the acknowledgement."""
     source = (cmu_dir(root) / "LICENSE_PROVENANCE.md").read_text()
     return (
-        source + "\n## 5. This folder\n`cmu_clips.npz` holds all 35 clips above, retargeted "
+        source + f"\n## 5. This folder\n`cmu_clips.npz` holds all {len(read_manifest(root))} "
+        "clips above, retargeted "
         "onto the actionkit SMPL body (30 fps, one shape per subject) by "
         "`actionkit.motion.cmu.build_cmu_dataset`; errors per clip in `MANIFEST.json`.\n"
         f"{ACKNOWLEDGEMENT}\n"

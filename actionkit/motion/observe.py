@@ -153,7 +153,7 @@ def _observed_cmu() -> tuple[MotionClip, ...]:
 
 
 def observed_cmu_clips(model=None) -> list[MotionClip]:
-    """All 35 CMU clips (:func:`actionkit.motion.cmu.load_cmu_clips`), each observed with
+    """All the CMU clips (:func:`actionkit.motion.cmu.load_cmu_clips`), each observed with
     its own fixed key (:func:`observe_clip`).
 
     Cached for the kit's body (``model=None``); another body is observed afresh each

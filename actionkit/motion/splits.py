@@ -3,10 +3,12 @@ can draw from them: defined once here, so every chapter uses the same clips.
 
 - :class:`SplitPlan`: the split of every clip (by name) and, per class, the rule that
   made it and why. :func:`synthetic_plan` splits by subject, as Sun et al. split
-  Human3.6M (:data:`~actionkit.motion.synthetic.SPLITS`); :func:`cmu_plan` splits a
-  class by subject where it has at least :data:`MIN_SUBJECTS` subjects, else by clip,
-  and cuts a class of one clip in time (:data:`TIME_FRACTIONS`) into pieces named
-  ``"cmu/punch/02_05[0:278]"``, so a piece says where it comes from.
+  Human3.6M (:data:`~actionkit.motion.synthetic.SPLITS`); :func:`cmu_plan` keeps the
+  first release's split of its 35 clips (a class by subject where it has at least
+  :data:`MIN_SUBJECTS` subjects, else by clip, a class of one clip cut in time,
+  :data:`TIME_FRACTIONS`, into pieces named ``"cmu/punch/02_05[0:278]"``) and sends each
+  clip added later to the split its class's frames need most (:data:`TARGET_SHARES`);
+  :func:`first_release_test` names the fixed test clips of the first release.
 - :data:`EXPERIMENTS`: what one sample of each later experiment is, how many frames it
   needs and which splits it draws from. :func:`usage` says per class whether the
   experiment keeps it, how many clips, windows and frames each split gives, and why;
@@ -35,6 +37,20 @@ MIN_SUBJECTS = 3  # a class is split by subject when each split can have its own
 TIME_FRACTIONS = (0.6, 0.2, 0.2)  # a class of one clip: its first 60 % train, 20 %, 20 %
 ORDER = ("subjects or clips in name order: the last to test, the one before to validation, "
          "the rest to train (two: the second to test, none to validation)")  # fmt: skip
+TARGET_SHARES = (0.6, 0.2, 0.2)  # train / validation / test frames a CMU clip added later aims at
+ADDED_NOTE = ("; clips added after the first release go, in name order, to the split furthest "
+              "below 60/20/20 % of its class's frames")  # fmt: skip
+# the CMU clips of the kit's first release (35): their split never changes, so their test
+# clips stay a fixed test set that numbers from before and after the additions share
+FIRST_RELEASE = frozenset(f"cmu/{name}" for name in (
+    "walk/02_01", "walk/02_02", "walk/07_01", "walk/07_06", "walk/08_01", "walk/08_03",
+    "run/02_03", "run/09_01", "run/09_03", "run/09_05", "run/09_07", "run/09_09", "jump/02_04",
+    "jump/01_01", "punch/02_05", "swordplay/02_07", "swordplay/02_08", "swordplay/02_09",
+    "dance/05_02", "dance/05_03", "dance/05_05", "dance/05_08", "dance/05_11", "dance/05_14",
+    "basketball/06_02", "basketball/06_03", "basketball/06_06", "basketball/06_08",
+    "basketball/06_14", "basketball/06_15", "climb/01_02", "climb/01_04", "climb/01_14",
+    "jump/16_01_cmunames", "jump/16_02_cmunames",
+))  # fmt: skip
 
 
 # --- the plans ---------------------------------------------------------------------------------
@@ -162,8 +178,8 @@ def synthetic_plan(clips: Sequence[MotionClip]) -> SplitPlan:
     return SplitPlan("synthetic", assignment, rules)
 
 
-def cmu_plan(clips: Sequence[MotionClip]) -> SplitPlan:
-    """The CMU clips split per class, deterministically (names in sorted order):
+def _release_plan(clips: Sequence[MotionClip]) -> SplitPlan:
+    """The first release's clips split per class, deterministically (names in sorted order):
 
     - **by subject** where a class has at least :data:`MIN_SUBJECTS` subjects, so that each
       split has its own (the last subject to test, the one before to validation);
@@ -214,6 +230,62 @@ def cmu_plan(clips: Sequence[MotionClip]) -> SplitPlan:
         used += [s for c in members for s, _, _ in cuts.get(c.name, ())]
         rules[action] = ClassRule(rule, why + _empty_note(used))
     return SplitPlan("cmu", assignment, rules, cuts, note=ORDER)
+
+
+def cmu_plan(clips: Sequence[MotionClip], *, fixed=FIRST_RELEASE) -> SplitPlan:
+    """The CMU clips split per class, deterministically.
+
+    The clips named in ``fixed`` (default the first release, :data:`FIRST_RELEASE`, 35
+    clips) keep the split they always had (:func:`_release_plan`: by subject, by clip or
+    by time, as that function says), so the test clips every earlier number was measured
+    on stay the test clips. Each clip added later joins, per class in name order, the
+    split whose share of the class's frames is furthest below :data:`TARGET_SHARES`
+    (60 / 20 / 20 % of all the class's frames, the added clips included; ties go to
+    training). A class with no fixed clip is split by :func:`_release_plan` alone. On the
+    packaged clips the 25 added ones go mostly to training, where the data was thinnest:
+    :func:`describe` lists where each went.
+
+    A class split by subject keeps that property only if its added clips are all of
+    its training subjects: the added walks are of subjects 7 and 8 (validation and
+    test walkers in the first release), so walk is now tested on a subject it also
+    trains on, like every class with one subject.
+    """
+    fixed = frozenset(fixed)
+    anchored = {c.action for c in clips if c.name in fixed}
+    first = [c for c in clips if c.name in fixed or c.action not in anchored]
+    added = [c for c in clips if c.name not in fixed and c.action in anchored]
+    base = _release_plan(first) if first else SplitPlan("cmu", {}, {}, note=ORDER)
+    assignment, rules = dict(base.assignment), dict(base.rules)
+    pieces = base.pieces(first)
+    for action, members in _by_class(added).items():
+        total = sum(c.num_frames for c in pieces if c.action == action)
+        total += sum(c.num_frames for c in members)
+        have = {s: sum(c.num_frames for c in pieces
+                       if c.action == action and assignment[c.name] == s)
+                for s in SPLIT_NAMES}  # fmt: skip
+        placed = {s: [] for s in SPLIT_NAMES}
+        for clip in sorted(members, key=lambda c: c.name):
+            deficit = {s: share * total - have[s] for s, share in zip(SPLIT_NAMES, TARGET_SHARES)}
+            split = max(SPLIT_NAMES, key=lambda s: (deficit[s], -SPLIT_NAMES.index(s)))
+            assignment[clip.name] = split
+            have[split] += clip.num_frames
+            placed[split].append(clip.name.rsplit("/", 1)[-1])
+        where = " | ".join(", ".join(placed[s]) or "none" for s in SPLIT_NAMES)
+        share = " / ".join(f"{round(100 * have[s] / total)}" for s in SPLIT_NAMES)
+        why = (f"{len(members)} added clip{'s' * (len(members) != 1)} by frames toward "
+               f"{'/'.join(str(round(100 * f)) for f in TARGET_SHARES)} %: {where} "
+               f"(now {share} % of {total} frames)")  # fmt: skip
+        old = rules.get(action)
+        rules[action] = ClassRule(old.rule + " + added" if old else "added",
+                                  f"{old.why}; {why}" if old else why)  # fmt: skip
+    return SplitPlan("cmu", assignment, rules, base.cuts, note=ORDER + ADDED_NOTE)
+
+
+def first_release_test(plan: SplitPlan, *, fixed=FIRST_RELEASE) -> list[str]:
+    """The names (pieces included) of the test clips of the first release (``fixed``): the
+    CMU test set every number before the clips were added was measured on."""
+    return [n for n, s in plan.assignment.items()
+            if s == "test" and n.split("[", 1)[0] in fixed]  # fmt: skip
 
 
 # --- the experiments ------------------------------------------------------------------------
