@@ -42,18 +42,24 @@ DATASETS = ("synthetic", "cmu")
 PREDICTOR_METRICS = ("pa_mpjpe", "pck")
 # ACTOR's chapter writes its records in the same schema (its horizon: the frames scored)
 ACTOR_METRICS = ("fid_train", "fid_test", "accuracy", "diversity", "multimodality")
-METRICS = PREDICTOR_METRICS + ACTOR_METRICS
+# the estimation and classifier reports share the schema too: per-frame errors of
+# the 2D-to-3D stage (horizon 1: the frame itself) and classifiers' test accuracies
+REPORT_METRICS = ("mpjpe", "balanced_accuracy")
+METRICS = PREDICTOR_METRICS + ACTOR_METRICS + REPORT_METRICS
 GROUP = ("table", "dataset", "method", "metric", "dtw", "horizon")
 METRIC_LABELS = {"pa_mpjpe": "PA-MPJPE", "pck": "PCK", "fid_train": "FID (train)",
                  "fid_test": "FID (test)", "accuracy": "Accuracy", "diversity": "Diversity",
-                 "multimodality": "Multimodality"}  # fmt: skip
+                 "multimodality": "Multimodality", "mpjpe": "MPJPE",
+                 "balanced_accuracy": "Balanced accuracy"}  # fmt: skip
 UNITS = {"pa_mpjpe": "mm", "pck": "%", "fid_train": "", "fid_test": "", "accuracy": "%",
-         "diversity": "", "multimodality": ""}  # fmt: skip
+         "diversity": "", "multimodality": "", "mpjpe": "mm", "balanced_accuracy": "%"}  # fmt: skip
 SCALE = {"pa_mpjpe": 1.0, "pck": 100.0, "fid_train": 1.0, "fid_test": 1.0, "accuracy": 100.0,
-         "diversity": 1.0, "multimodality": 1.0}  # record units -> table units  # fmt: skip
+         "diversity": 1.0, "multimodality": 1.0, "mpjpe": 1.0,
+         "balanced_accuracy": 100.0}  # record units -> table units  # fmt: skip
 # None: a "→" metric, closer to the real data's value is better
 LOWER_IS_BETTER = {"pa_mpjpe": True, "pck": False, "fid_train": True, "fid_test": True,
-                   "accuracy": False, "diversity": None, "multimodality": None}  # fmt: skip
+                   "accuracy": False, "diversity": None, "multimodality": None,
+                   "mpjpe": True, "balanced_accuracy": False}  # fmt: skip
 DASH = "–"
 
 
