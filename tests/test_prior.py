@@ -22,7 +22,7 @@ CONFIG = P.PriorConfig(components=4, iterations=30, tol=0.0, max_frames=1500)
 
 @pytest.fixture(scope="module")
 def poses():
-    return P.training_poses("cmu")  # [4211, 72], loads in a fraction of a second
+    return P.training_poses("cmu")  # [N, 72], N ~ 14,000 frames; loads in a fraction of a second
 
 
 @pytest.fixture(scope="module")
@@ -55,14 +55,14 @@ def _assert_monotone(history):
     assert drops.min() >= -tol, (drops.min(), tol, np.argmin(drops))
 
 
-def test_em_never_lowers_the_likelihood(fitted, known):
+def test_em_never_lowers_the_likelihood(fitted, known, poses):
     prior, history = fitted
     _assert_monotone(history)
     assert len(history) >= 10 and history[-1] > history[0] + 1.0  # it does learn
     _assert_monotone(known[2])
     # history's last entry is the returned prior's likelihood of the frames it saw
     assert prior.info.iterations == len(history) - 1
-    assert prior.info.frames == 1500 and prior.info.total_frames == 4211
+    assert prior.info.frames == 1500 and prior.info.total_frames == len(poses)
 
 
 def test_history_matches_the_prior_on_the_frames_seen(known):
@@ -230,7 +230,7 @@ def test_bad_files_are_refused_by_key(fitted, tmp_path):
 def test_bad_inputs_name_the_argument(fitted, poses):
     prior, _ = fitted
     key = jax.random.key(0)
-    with pytest.raises(ValueError, match=r"poses: expected a real array .*\[4211, 72, 1\]"):
+    with pytest.raises(ValueError, match=rf"poses: expected a real array .*\[{len(poses)}, 72, 1\]"):
         P.fit_prior(poses[..., None], key)
     with pytest.raises(ValueError, match="poses: expected finite"):
         P.fit_prior(np.full((50, 72), np.nan, np.float32), key)
