@@ -230,7 +230,8 @@ def test_bad_files_are_refused_by_key(fitted, tmp_path):
 def test_bad_inputs_name_the_argument(fitted, poses):
     prior, _ = fitted
     key = jax.random.key(0)
-    with pytest.raises(ValueError, match=rf"poses: expected a real array .*\[{len(poses)}, 72, 1\]"):
+    shape = rf"\[{len(poses)}, 72, 1\]"
+    with pytest.raises(ValueError, match=rf"poses: expected a real array .*{shape}"):
         P.fit_prior(poses[..., None], key)
     with pytest.raises(ValueError, match="poses: expected finite"):
         P.fit_prior(np.full((50, 72), np.nan, np.float32), key)
