@@ -321,7 +321,7 @@ def test_the_cache_stores_and_returns_the_regressor(tmp_path, monkeypatch, few):
 # --- out-of-fold routing --------------------------------------------------------------------
 
 
-def test_estimates_route_every_clip_out_of_fold(monkeypatch):
+def test_synthetic_only_estimates_route_every_clip_out_of_fold(monkeypatch):
     from actionkit.memory.sources import dataset_clips
 
     trained_on = {}
@@ -333,7 +333,7 @@ def test_estimates_route_every_clip_out_of_fold(monkeypatch):
 
     monkeypatch.setattr(train, "cached_regressor", fake_cached)
     monkeypatch.setattr(reg, "estimate", lambda regressor, clip: regressor)
-    routed = train.estimates("synthetic", preset="test")
+    routed = train.estimates("synthetic", preset="test", training="synthetic")
     clips, plan = dataset_clips("synthetic")
     assert set(routed) == {c.name for c in clips}
     everyone = tuple(sorted(train.TRAIN_SUBJECTS))
@@ -349,7 +349,7 @@ def test_estimates_route_every_clip_out_of_fold(monkeypatch):
         train.estimates("humanact12")
 
 
-def test_cmu_estimates_use_the_regressor_of_every_training_subject(monkeypatch):
+def test_synthetic_only_cmu_estimates_use_the_regressor_of_every_subject(monkeypatch):
     observe = pytest.importorskip("actionkit.motion.observe")
     from actionkit.memory.sources import dataset_clips
     from actionkit.motion.cmu import load_cmu_clips
@@ -366,7 +366,7 @@ def test_cmu_estimates_use_the_regressor_of_every_training_subject(monkeypatch):
                         lambda name, subjects, config, **kw: tuple(sorted(subjects)))  # fmt: skip
     seen = []
     monkeypatch.setattr(reg, "estimate", lambda r, clip: seen.append(clip) or r)
-    routed = train.estimates("cmu", preset="test")
+    routed = train.estimates("cmu", preset="test", training="synthetic")
     _, plan = dataset_clips("cmu")
     assert set(routed) == set(plan.assignment)  # every clip, the cut ones as their pieces
     assert set(routed.values()) == {tuple(sorted(train.TRAIN_SUBJECTS))}

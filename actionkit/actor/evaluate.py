@@ -209,17 +209,33 @@ class RecogniserTraining:
 
     Attributes:
       steps: Adam steps.
-      batch_size: motions per step, drawn uniformly with replacement.
+      batch_size: motions per step, drawn with replacement.
       learning_rate: Adam's learning rate (constant).
+      balanced: draw each row's class uniformly, then a motion of it (else motions
+        uniformly; :func:`actionkit.predict.augment.balanced_index`).
+      mirror: mirror each row (``x -> -x``, left <-> right joints) with probability 1/2
+        (needs ``J = 24``, SMPL's joints; :func:`actionkit.predict.augment.mirror_joints`).
+        Off by default: on CMU's validation split it cost swordplay (one right-handed
+        subject) more than it gave the other classes.
+      validate_every: with validation motions, score them every this many steps and
+        keep the parameters of the best validation balanced accuracy (ties: lower loss).
     """
 
     steps: int = 1500
     batch_size: int = 64
     learning_rate: float = 1e-3
+    balanced: bool = True
+    mirror: bool = False
+    validate_every: int = 100
 
     def __post_init__(self):
         _check_positive_int("RecogniserTraining.steps", self.steps)
         _check_positive_int("RecogniserTraining.batch_size", self.batch_size)
+        _check_positive_int("RecogniserTraining.validate_every", self.validate_every)
+        for name in ("balanced", "mirror"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"RecogniserTraining.{name}: expected a bool, got "
+                                 f"{getattr(self, name)!r}")  # fmt: skip
         lr = self.learning_rate
         ok = isinstance(lr, int | float) and not isinstance(lr, bool) and math.isfinite(lr)
         if not ok or lr <= 0:
@@ -243,21 +259,45 @@ def _update(params, opt_state, rest, batch, *, graphdef, learning_rate):
     return optax.apply_updates(params, updates), opt_state, loss
 
 
-@functools.partial(jax.jit, static_argnames=("graphdef", "batch_size", "learning_rate"))
-def _train_step(params, opt_state, rest, data, key, *, graphdef, batch_size, learning_rate):
-    """Draw a minibatch of ``data = (joints, lengths, labels)`` with ``key`` and take one step.
+@functools.partial(jax.jit, static_argnames=("graphdef", "batch_size", "learning_rate",
+                                             "mirror"))  # fmt: skip
+def _train_step(params, opt_state, rest, data, tables, key, *, graphdef, batch_size,
+                learning_rate, mirror):  # fmt: skip
+    """Draw a minibatch of ``data = (joints, lengths, labels)`` with ``key`` (class-balanced
+    by ``tables``, or uniformly when it is None; mirrored half the time when ``mirror``)
+    and take one step.
 
     The sampling is jitted with the step so that each step is a single dispatch.
     """
-    index = jax.random.randint(key, (batch_size,), 0, data[2].shape[0])  # [B]
-    batch = tuple(a[index] for a in data)
-    return _update(params, opt_state, rest, batch, graphdef=graphdef,
+    from ..predict import augment
+
+    k_row, k_flip = jax.random.split(key)
+    if tables is None:
+        index = jax.random.randint(k_row, (batch_size,), 0, data[2].shape[0])  # [B]
+    else:
+        index = augment.balanced_index(k_row, tables, batch_size)
+    joints, lengths, labels = (a[index] for a in data)
+    if mirror:
+        flip = jax.random.bernoulli(k_flip, 0.5, (batch_size, 1, 1, 1))
+        joints = jnp.where(flip, augment.mirror_joints(joints), joints)
+    return _update(params, opt_state, rest, (joints, lengths, labels), graphdef=graphdef,
                    learning_rate=learning_rate)  # fmt: skip
+
+
+def _validation_score(recogniser, validation) -> tuple[float, float]:
+    """``(balanced accuracy, -cross-entropy)`` of ``validation = (joints, labels)``."""
+    joints, labels = validation
+    logits = features_and_logits(recogniser, joints)[1]
+    hit = np.argmax(logits, axis=-1) == labels
+    balanced = float(np.mean([hit[labels == c].mean() for c in np.unique(labels)]))
+    log_p = jax.nn.log_softmax(jnp.asarray(logits), axis=-1)
+    return balanced, float(np.mean(np.asarray(log_p)[np.arange(len(labels)), labels]))
 
 
 def train_recogniser(joints, labels, num_classes: int, key, config: RecogniserConfig | None = None,
                      training: RecogniserTraining = RecogniserTraining(), *,
-                     lengths=None, progress: bool = False) -> Recogniser:  # fmt: skip
+                     lengths=None, validation=None,
+                     progress: bool = False) -> Recogniser:  # fmt: skip
     """Train a :class:`Recogniser` on real motions (the training split).
 
     Args:
@@ -270,6 +310,9 @@ def train_recogniser(joints, labels, num_classes: int, key, config: RecogniserCo
         must equal ``num_classes``.
       training: steps, batch size, learning rate (:class:`RecogniserTraining`).
       lengths: ``[N]`` ints in ``[1, T]``, valid frames per motion (default all ``T``).
+      validation: ``(joints [M, T', J, 3], labels [M])`` real motions of the validation
+        split (never the test split): keep the parameters that score best on them
+        (:attr:`RecogniserTraining.validate_every`); ``None``: the last parameters.
       progress: show a tqdm bar with the running loss.
 
     Returns:
@@ -292,6 +335,18 @@ def train_recogniser(joints, labels, num_classes: int, key, config: RecogniserCo
     y = _check_labels(labels, x.shape[0])
     _check_label_range(y, num_classes)
     n_valid = _check_lengths(lengths, x.shape[0], x.shape[1])
+    if training.mirror and config.joints != 24:
+        raise ValueError(f"training: mirror needs SMPL's 24 joints, got J = {config.joints}")
+    if validation is not None:
+        v_x = _check_joints(validation[0], config.joints, "validation joints")
+        v_y = _check_labels(validation[1], v_x.shape[0], "validation labels")
+        _check_label_range(v_y, num_classes, "validation labels")
+        validation = (v_x, v_y)
+    tables = None
+    if training.balanced:
+        from ..predict.augment import balance_tables
+
+        tables = tuple(jnp.asarray(a) for a in balance_tables(y))
 
     k_init, k_data = jax.random.split(key)
     model = Recogniser(config, rngs=nnx.Rngs(params=k_init))
@@ -304,18 +359,25 @@ def train_recogniser(joints, labels, num_classes: int, key, config: RecogniserCo
         from tqdm.auto import tqdm
 
         bar = tqdm(total=training.steps, desc="action recogniser", unit="step")
+    best, best_score = params, None
     for step in range(training.steps):
         params, opt_state, loss = _train_step(
-            params, opt_state, rest, data, jax.random.fold_in(k_data, step), graphdef=graphdef,
-            batch_size=training.batch_size, learning_rate=float(training.learning_rate),
+            params, opt_state, rest, data, tables, jax.random.fold_in(k_data, step),
+            graphdef=graphdef, batch_size=training.batch_size,
+            learning_rate=float(training.learning_rate), mirror=training.mirror,
         )  # fmt: skip
+        last = step == training.steps - 1
+        if validation is not None and ((step + 1) % training.validate_every == 0 or last):
+            score = _validation_score(nnx.merge(graphdef, params, rest), validation)
+            if best_score is None or score > best_score:
+                best, best_score = params, score
         if bar is not None:
             bar.update(1)
-            if step % 50 == 0 or step == training.steps - 1:
+            if step % 50 == 0 or last:
                 bar.set_postfix(loss=f"{float(loss):.3f}")  # reading it syncs, so not every step
     if bar is not None:
         bar.close()
-    return nnx.merge(graphdef, params, rest)
+    return nnx.merge(graphdef, best if validation is not None else params, rest)
 
 
 @functools.partial(jax.jit, static_argnums=0)

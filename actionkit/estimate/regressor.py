@@ -156,9 +156,10 @@ PRESETS: dict[str, RegressorConfig] = {
     # the notebooks under nbval: <= 30 s on 2 CPU cores
     "nbval": RegressorConfig(width=64, groups=8, ief_width=128, window=24, batch_size=16,
                              steps=500, learning_rate=2e-3),
-    # the figures: <= 90 s on 2 CPU cores
+    # the figures: ~4.5 min on 2 CPU cores; 3600 steps, not 1200, for the mixed training
+    # set (actionkit.estimate.mixed: its CMU validation curve)
     "default": RegressorConfig(width=96, groups=8, ief_width=192, window=32, batch_size=16,
-                               steps=1200, learning_rate=1e-3),
+                               steps=3600, learning_rate=1e-3),
     # the same code on a GPU, larger and longer
     "gpu": RegressorConfig(width=512, encoder_layers=3, groups=16, ief_width=1024, window=64,
                            batch_size=64, steps=20000, learning_rate=5e-4),

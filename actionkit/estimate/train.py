@@ -25,9 +25,11 @@ as :func:`~actionkit.body.smpl.smpl_forward`.
 **Out of fold.** ACTOR (a later chapter) trains on *estimates* of training clips, so
 those must come from a regressor that never saw them: the synthetic training subjects
 are split into :data:`FOLDS` ``{S1, S6}``, ``{S7, S8}``, and a fold's clips are
-estimated by the regressor trained on the other fold. Validation and test clips, and
-every CMU clip, are estimated by the regressor trained on all four training subjects
-(:func:`estimates`). It is trained on synthetic clips only: it never sees CMU data.
+estimated by the regressor trained on the other fold. :func:`estimates` gives, by
+default, those of the regressors trained on synthetic *and* CMU training clips
+(:mod:`actionkit.estimate.mixed`, which splits the CMU training clips into folds
+too); ``training="synthetic"`` gives the first release's, trained on synthetic clips
+only, which estimated every CMU clip with the regressor of all four subjects.
 
 Taught in the 2D-to-3D chapter's notebook (coming).
 """
@@ -187,10 +189,27 @@ def training_frames(clips: Sequence, basis: JointBasis, window: int) -> tuple[Ba
     return frames, jnp.asarray(starts)
 
 
+def window_probabilities(clips: Sequence, window: int, weights: Sequence[float]) -> np.ndarray:
+    """``[N]`` the probability of each window of :func:`training_frames` (same order) when
+    clip ``i`` gets the share ``weights[i] / sum(weights)`` of all draws, spread evenly
+    over its windows (a clip without a window gets none, the rest renormalised)."""
+    weights = np.asarray(weights, np.float64)
+    if weights.shape != (len(clips),) or not (np.isfinite(weights).all() and (weights >= 0).all()):
+        raise ValueError(f"weights: expected {len(clips)} finite numbers >= 0, got {weights.shape}")
+    counts = np.array([max(0, c.num_frames - window + 1) for c in clips])
+    per_window = np.where(counts > 0, weights / np.maximum(counts, 1), 0.0)  # [clips]
+    probs = np.repeat(per_window, counts)  # [N], clip by clip as the starts are
+    if not probs.sum() > 0:
+        raise ValueError("weights: every clip with a window has weight 0")
+    return (probs / probs.sum()).astype(np.float32)
+
+
 @functools.partial(jax.jit, static_argnames=("batch_size", "window"))
-def sample_batch(frames: Batch, starts, key, *, batch_size: int, window: int) -> Batch:
-    """``batch_size`` windows of ``window`` frames, starts drawn uniformly with ``key``."""
-    first = jax.random.choice(key, starts, (batch_size,))  # [B]
+def sample_batch(frames: Batch, starts, key, probs=None, *, batch_size: int,
+                 window: int) -> Batch:  # fmt: skip
+    """``batch_size`` windows of ``window`` frames, starts drawn with ``key``: uniformly,
+    or with ``probs [N]`` (:func:`window_probabilities`) the probability of each start."""
+    first = jax.random.choice(key, starts, (batch_size,), p=probs)  # [B]
     index = first[:, None] + jnp.arange(window)[None, :]  # [B, W] flat frame indices
     return jax.tree.map(lambda a: a[index], frames)
 
@@ -323,7 +342,8 @@ def eval_loss(state: TrainState, batch: Batch) -> dict:
 
 
 def train_regressor(clips: Sequence, key, config: RegressorConfig | str = "default", *,
-                    model=None, progress: bool = False) -> tuple[Regressor, dict]:  # fmt: skip
+                    weights: Sequence[float] | None = None, model=None,
+                    progress: bool = False) -> tuple[Regressor, dict]:  # fmt: skip
     """Train a :class:`Regressor` on windows of ``clips``.
 
     Args:
@@ -332,6 +352,9 @@ def train_regressor(clips: Sequence, key, config: RegressorConfig | str = "defau
       key: ``jax.random`` key (initial weights, windows, input dropout). Same key,
         clips and config: the same parameters, bit for bit.
       config: a :class:`RegressorConfig` or a preset name (:data:`~.regressor.PRESETS`).
+      weights: ``[len(clips)]`` each clip's share of the drawn windows
+        (:func:`window_probabilities`, e.g. :func:`actionkit.estimate.mixed.clip_weights`);
+        ``None`` draws every window alike.
       model: the body model of the joint losses (default the kit's, ``actionkit.load_body()``).
       progress: a tqdm bar (with an ETA and the running loss).
 
@@ -349,6 +372,8 @@ def train_regressor(clips: Sequence, key, config: RegressorConfig | str = "defau
         raise ValueError("clips: expected at least one training clip, got none")
     basis = joint_basis(model)
     frames, starts = training_frames(clips, basis, config.window)
+    probs = None if weights is None else jnp.asarray(
+        window_probabilities(clips, config.window, weights))  # fmt: skip
     k_init, k_data = jax.random.split(key)
     state = init_state(k_init, config, reg.mean_theta(clips), basis)
     bar = None
@@ -360,7 +385,7 @@ def train_regressor(clips: Sequence, key, config: RegressorConfig | str = "defau
     logs = []
     for step in range(config.steps):
         k_batch, k_step = jax.random.split(jax.random.fold_in(k_data, step))
-        batch = sample_batch(frames, starts, k_batch, batch_size=config.batch_size,
+        batch = sample_batch(frames, starts, k_batch, probs, batch_size=config.batch_size,
                              window=config.window)  # fmt: skip
         state, metrics = train_step(state, batch, k_step)
         logs.append(metrics)
@@ -441,9 +466,18 @@ def fold_of(subject: str) -> int:
     raise ValueError(f"subject: {subject!r} is in no fold of {FOLDS}")
 
 
-def estimates(dataset: str, cache=None, preset: str = "default", *,
+TRAININGS = ("mixed", "synthetic")
+
+
+def estimates(dataset: str, cache=None, preset: str = "default", *, training: str = "mixed",
               progress: bool = False) -> dict[str, Estimate]:  # fmt: skip
     """``{clip name: Estimate}`` for every clip (and piece) of ``dataset``, out of fold.
+
+    ``training="mixed"`` (what the later chapters read): the regressors trained on the
+    synthetic and the CMU training clips, routed out of fold in both datasets
+    (:func:`actionkit.estimate.mixed.mixed_estimates`).
+
+    ``training="synthetic"`` (the first release's, kept for comparison):
 
     - ``"synthetic"``: a training clip of a subject in fold ``k`` of :data:`FOLDS` is
       estimated by the regressor trained on the other fold's subjects; validation and
@@ -452,10 +486,18 @@ def estimates(dataset: str, cache=None, preset: str = "default", *,
       camera model (:func:`actionkit.motion.observe.observed_cmu_clips`) and estimated
       by the regressor trained on all synthetic training subjects (it never sees CMU).
 
-    Regressors come from :func:`cached_regressor` with ``preset``'s config.
+    Regressors come from the result cache with ``preset``'s config.
     """
     from ..memory import sources
 
+    if training not in TRAININGS:
+        raise ValueError(f"training: expected one of {TRAININGS}, got {training!r}")
+    if dataset not in sources.DATASETS:
+        raise ValueError(f"dataset: expected 'synthetic' or 'cmu', got {dataset!r}")
+    if training == "mixed":
+        from . import mixed
+
+        return mixed.mixed_estimates(dataset, cache=cache, preset=preset, progress=progress)
     config = reg.resolve_config(preset)
     full = lambda: cached_regressor(f"pose_regressor_{preset}", TRAIN_SUBJECTS, config,  # noqa: E731
                                     cache=cache, progress=progress)  # fmt: skip
@@ -472,11 +514,9 @@ def estimates(dataset: str, cache=None, preset: str = "default", *,
                 chosen = everyone
             out[clip.name] = reg.estimate(chosen, clip)
         return out
-    if dataset == "cmu":
-        from ..motion.observe import observed_cmu_clips
+    from ..motion.observe import observed_cmu_clips
 
-        _, plan = sources.dataset_clips("cmu")
-        everyone = full()
-        return {clip.name: reg.estimate(everyone, clip)
-                for clip in plan.pieces(observed_cmu_clips())}  # fmt: skip
-    raise ValueError(f"dataset: expected 'synthetic' or 'cmu', got {dataset!r}")
+    _, plan = sources.dataset_clips("cmu")
+    everyone = full()
+    return {clip.name: reg.estimate(everyone, clip)
+            for clip in plan.pieces(observed_cmu_clips())}  # fmt: skip

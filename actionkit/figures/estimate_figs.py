@@ -6,7 +6,11 @@
 - the pose prior's components drawn as bodies (their means), with their weights.
 
 Everything comes from :func:`actionkit.estimate.results.test_results` and
-:func:`actionkit.estimate.prior.cached_prior` through the figures' cache.
+:func:`actionkit.estimate.prior.cached_prior` through the figures' cache. "The regressor"
+is the one trained on synthetic and CMU training clips (:mod:`actionkit.estimate.mixed`),
+whose estimates the later chapters read; the numbers beside the first release's
+synthetic-only regressor are in ``figures/results/estimation_{dataset}.json``
+(:func:`actionkit.estimate.report.estimation_report`).
 """
 
 from __future__ import annotations

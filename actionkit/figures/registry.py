@@ -34,6 +34,7 @@ FIGURE_MODULES: list[str] = [
     "actionkit.figures.estimate_figs",
     "actionkit.figures.predict_figs",
     "actionkit.figures.actor_figs",
+    "actionkit.figures.classifier_figs",
 ]
 
 DEFAULT_DPI = 150

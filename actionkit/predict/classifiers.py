@@ -31,11 +31,15 @@ Both are the same small temporal network over different per-frame features:
               (:class:`TemporalEncoder`). LayerNorm, not BatchNorm: no train/eval state.
 
 Training (:func:`train_recogniser`, :func:`train_skeleton_classifier`) is Adam with
-decoupled weight decay on random minibatches, softmax cross-entropy, a cosine-decayed
-learning rate and optional dropout (its key an argument of the call, so a model's state is
-its parameters alone), through the pure, jitted :func:`train_step`. Models are stored as flat
-dicts of arrays keyed by their state path (:func:`to_arrays`; no pickle) and rebuilt from
-their config (:func:`recogniser_from_arrays`, :func:`skeleton_from_arrays`).
+decoupled weight decay, softmax cross-entropy, a cosine-decayed learning rate and optional
+dropout (its key an argument of the call, so a model's state is its parameters alone),
+through the pure, jitted :func:`train_step`, on batches that are class-balanced, mirrored
+left/right and cropped at a random tempo (:mod:`actionkit.predict.augment`, as the config
+says); given a validation split, the parameters of the best validation score are kept.
+The skeleton classifier reads joints of the mean shape (:func:`mean_shape_joints`, β = 0).
+Models are stored as flat dicts of arrays (:func:`to_arrays`; no pickle) and rebuilt from
+their config (:func:`recogniser_from_arrays`, :func:`skeleton_from_arrays`), in
+:mod:`actionkit.predict.classifier_io` and reachable from here.
 
 Shapes: ``B``/``N`` windows, ``T`` frames, ``J = 24`` joints, ``C`` classes, ``W`` the
 width; metres, Y up, axis-angle radians, 30 fps. Sizes come only from
@@ -48,7 +52,6 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import hashlib
 import math
 from collections.abc import Mapping
 from typing import Any
@@ -61,7 +64,8 @@ from flax import nnx
 
 from ..body.rotations import axis_angle_to_matrix
 from ..body.skeleton import NUM_JOINTS, SMPL_JOINT_NAMES
-from ..estimate.regressor import _flat_key
+from . import augment
+from .augment import mean_shape_joints  # noqa: F401  (the skeleton classifier's joints)
 
 POSE_SIZE = 3 * NUM_JOINTS  # 72: axis-angle θ of one frame
 POSE_FEATURES = 9 * (NUM_JOINTS - 1) + 3  # 210: R_j - I of 23 body joints, the root's tilt
@@ -91,7 +95,15 @@ class ClassifierConfig:
       learning_rate: peak learning rate (decays to 5 % of it).
       weight_decay: decoupled weight decay (AdamW) of the weight matrices and kernels.
       dropout: fraction of activations dropped while training, before each block and
-        before the head (0: none; on the kit's data it did not help the small presets).
+        before the head (0: none). On CMU, whose few clips a classifier can memorise, 0.3
+        with weight decay 1e-2 scored best on the validation split.
+      balanced: draw each batch row's class uniformly, then a row of it (else rows
+        uniformly); :mod:`actionkit.predict.augment`, as are the next three.
+      mirror: mirror each batch row (left <-> right) with probability 1/2.
+      tempo: read each row at a rate log-uniform in ``[1 / tempo, tempo]`` input frames per
+        frame (1: the recorded tempo), from a random start: a random crop.
+      validate_every: with validation data, score it every this many steps and keep the
+        parameters of the best validation balanced accuracy (ties: the lower loss).
     """
 
     width: int = 64
@@ -102,9 +114,18 @@ class ClassifierConfig:
     learning_rate: float = 2e-3
     weight_decay: float = 1e-4
     dropout: float = 0.0
+    balanced: bool = True
+    mirror: bool = True
+    tempo: float = 1.25
+    validate_every: int = 100
 
     def __post_init__(self):
-        for name in ("width", "layers", "kernel", "steps", "batch_size"):
+        for name in ("balanced", "mirror"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"{name}: expected a bool, got {getattr(self, name)!r}")
+        if not isinstance(self.tempo, int | float) or not 1 <= self.tempo < math.inf:
+            raise ValueError(f"tempo: expected a finite float >= 1, got {self.tempo!r}")
+        for name in ("width", "layers", "kernel", "steps", "batch_size", "validate_every"):
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool) or value < 1:
                 raise ValueError(f"{name}: expected an int >= 1, got {value!r}")
@@ -126,9 +147,10 @@ class ClassifierConfig:
 CLASSIFIER_PRESETS: dict[str, ClassifierConfig] = {
     # the unit tests and nbval: a couple of seconds
     "tiny": ClassifierConfig(width=32, layers=2, steps=150, batch_size=32, learning_rate=5e-3),
-    # the figures: tens of seconds on 2 CPU cores for ~2000 windows
-    "default": ClassifierConfig(width=64, layers=2, steps=600, batch_size=64,
-                                learning_rate=2e-3),
+    # the figures: tens of seconds on 2 CPU cores for ~2500 windows; dropout, weight decay
+    # and steps chosen on CMU's validation split (actionkit.predict.recognition)
+    "default": ClassifierConfig(width=64, layers=2, steps=1500, batch_size=64,
+                                learning_rate=2e-3, weight_decay=1e-2, dropout=0.3),
     # the same code on a GPU, wider, deeper and longer
     "full": ClassifierConfig(width=256, layers=4, steps=5000, batch_size=256,
                              learning_rate=1e-3, weight_decay=1e-3, dropout=0.1),
@@ -371,14 +393,6 @@ def train_step(state: TrainState, batch, key) -> tuple[TrainState, dict]:
     return new, {"loss": value, **aux}
 
 
-@functools.partial(jax.jit, static_argnames="batch_size")
-def sample_batch(inputs, labels, key, *, batch_size: int):
-    """``batch_size`` rows of ``(inputs [N, ...], labels [N])`` drawn uniformly with
-    replacement with ``key``."""
-    index = jax.random.randint(key, (batch_size,), 0, labels.shape[0])  # [B]
-    return inputs[index], labels[index]
-
-
 def _check_key(key):
     if isinstance(key, jax.Array) and jax.dtypes.issubdtype(key.dtype, jax.dtypes.prng_key):
         if key.shape == ():
@@ -405,11 +419,23 @@ def _check_training_data(x, labels, num_classes, name: str, tail, pattern: str):
     return x, labels.astype(np.int32), num_classes
 
 
-def _fit(model, inputs, labels, key, *, progress: bool, desc: str):
-    """``config.steps`` steps of :func:`train_step` on batches drawn with ``key``."""
+def _fit(model, inputs, labels, key, *, kind: str, frames, validation, progress: bool,
+         desc: str):  # fmt: skip
+    """``config.steps`` steps of :func:`train_step` on batches of
+    :func:`actionkit.predict.augment.draw_batch` drawn with ``key``; with ``validation``
+    ``(x, labels)``, the parameters of the best validation score (see
+    :attr:`ClassifierConfig.validate_every`)."""
     config = model.config
     state = init_state(model)
+    frames = inputs.shape[1] if frames is None else int(frames)
+    if not 1 <= frames <= inputs.shape[1]:
+        raise ValueError(f"frames: expected 1..{inputs.shape[1]} (T of the inputs), got {frames}")
+    tables = (tuple(jnp.asarray(a) for a in augment.balance_tables(labels))
+              if config.balanced else None)  # fmt: skip
     inputs, labels = jnp.asarray(inputs), jnp.asarray(labels)
+    draw = functools.partial(augment.draw_batch, batch=config.batch_size, frames=frames,
+                             kind=kind, mirror=config.mirror, tempo=float(config.tempo))
+    best, best_score = state.params, None
     bar = None
     if progress:
         from tqdm.auto import tqdm
@@ -417,63 +443,93 @@ def _fit(model, inputs, labels, key, *, progress: bool, desc: str):
         bar = tqdm(total=config.steps, desc=desc, unit="step")
     for step in range(config.steps):
         k_batch, k_step = jax.random.split(jax.random.fold_in(key, step))
-        batch = sample_batch(inputs, labels, k_batch, batch_size=config.batch_size)
-        state, metrics = train_step(state, batch, k_step)
+        state, metrics = train_step(state, draw(inputs, labels, tables, k_batch), k_step)
+        last = step == config.steps - 1
+        if validation is not None and ((step + 1) % config.validate_every == 0 or last):
+            probs = _chunked_probs(state.model(), validation[0])
+            score = (balanced_accuracy(probs, validation[1]),
+                     -float(np.mean(-np.log(probs[np.arange(len(probs)), validation[1]]
+                                            + 1e-12))))  # fmt: skip
+            if best_score is None or score > best_score:
+                best, best_score = state.params, score
         if bar is not None:
             bar.update(1)
-            if step % 50 == 0 or step == config.steps - 1:
+            if step % 50 == 0 or last:
                 bar.set_postfix(loss=f"{float(metrics['loss']):.3f}",
                                 acc=f"{float(metrics['accuracy']):.2f}")  # fmt: skip
     if bar is not None:
         bar.close()
-    return state.model()
+    return nnx.merge(state.graphdef, best if validation is not None else state.params,
+                     state.rest)  # fmt: skip
+
+
+def _check_validation(validation, name: str, tail, pattern: str, num_classes: int):
+    if validation is None:
+        return None
+    x, y = validation
+    x, y, _ = _check_training_data(x, y, num_classes, f"validation {name}", tail, pattern)
+    return x, y
 
 
 def train_recogniser(obs_pose, labels, num_classes: int, key,
-                     config: ClassifierConfig | str = "default", *,
-                     progress: bool = False) -> Recogniser:  # fmt: skip
-    """Train a :class:`Recogniser` on observed windows.
+                     config: ClassifierConfig | str = "default", *, frames: int | None = None,
+                     validation=None, progress: bool = False) -> Recogniser:  # fmt: skip
+    """Train a :class:`Recogniser` on observed windows (balanced, mirrored, re-timed
+    batches as ``config`` says).
 
     Args:
-      obs_pose: ``[N, T, 72]`` the regressor's axis-angle estimates of the observed
-        frames (``T = 15``), training windows only.
+      obs_pose: ``[N, T, 72]`` the regressor's axis-angle estimates of training windows:
+        the observed frames (``T = 15``), or more (all 45) to crop ``frames`` from.
       labels: ``[N]`` ints in ``[0, num_classes)``.
       num_classes: ``C``.
       key: ``jax.random`` key (initial weights, batches). Same key, data and config:
         the same parameters.
       config: a :class:`ClassifierConfig` or a preset name (:data:`CLASSIFIER_PRESETS`).
+      frames: frames per training crop (default ``T``; 15 for the observed frames).
+      validation: ``(obs_pose [M, frames, 72], labels [M])``: keep the parameters that
+        score best on it (never the test split).
       progress: a tqdm bar (with the running loss and batch accuracy).
     """
     key = _check_key(key)
     config = resolve_config(config)
     x, y, c = _check_training_data(obs_pose, labels, num_classes, "obs_pose", (POSE_SIZE,),
                                    "[N, T, 72]")  # fmt: skip
+    val = _check_validation(validation, "obs_pose", (POSE_SIZE,), "[M, T, 72]", c)
     k_init, k_data = jax.random.split(key)
     model = Recogniser(config, c, rngs=nnx.Rngs(params=k_init))
-    return _fit(model, x, y, k_data, progress=progress, desc="action recogniser")
+    return _fit(model, x, y, k_data, kind="pose", frames=frames, validation=val,
+                progress=progress, desc="action recogniser")  # fmt: skip
 
 
 def train_skeleton_classifier(joints, labels, num_classes: int, key,
                               config: ClassifierConfig | str = "default", *,
+                              frames: int | None = None, validation=None,
                               progress: bool = False) -> SkeletonClassifier:  # fmt: skip
-    """Train a :class:`SkeletonClassifier` on 3D joint sequences.
+    """Train a :class:`SkeletonClassifier` on 3D joint sequences (batches as
+    :func:`train_recogniser`'s).
 
     Args:
-      joints: ``[N, T, 24, 3]`` joints in metres (the true future joints of training
-        windows, ``T = 30``).
+      joints: ``[N, T, 24, 3]`` joints in metres, of the mean shape (β = 0,
+        :func:`mean_shape_joints`: with one subject per class, bone lengths would name
+        the class): the true future joints of training windows (``T = 30``), or the
+        whole windows to crop ``frames`` from.
       labels: ``[N]`` ints in ``[0, num_classes)``.
       num_classes: ``C``.
       key: ``jax.random`` key (initial weights, batches).
       config: a :class:`ClassifierConfig` or a preset name (:data:`CLASSIFIER_PRESETS`).
+      frames: frames per training crop (default ``T``).
+      validation: ``(joints [M, frames, 24, 3], labels [M])``, as :func:`train_recogniser`.
       progress: a tqdm bar.
     """
     key = _check_key(key)
     config = resolve_config(config)
     x, y, c = _check_training_data(joints, labels, num_classes, "joints", (NUM_JOINTS, 3),
                                    "[N, T, 24, 3]")  # fmt: skip
+    val = _check_validation(validation, "joints", (NUM_JOINTS, 3), "[M, T, 24, 3]", c)
     k_init, k_data = jax.random.split(key)
     model = SkeletonClassifier(config, c, rngs=nnx.Rngs(params=k_init))
-    return _fit(model, x, y, k_data, progress=progress, desc="skeleton classifier")
+    return _fit(model, x, y, k_data, kind="joints", frames=frames, validation=val,
+                progress=progress, desc="skeleton classifier")  # fmt: skip
 
 
 # --- inference ----------------------------------------------------------------------------
@@ -531,106 +587,26 @@ def accuracy(probs, labels) -> float:
     return float(np.mean(np.argmax(probs, axis=-1) == labels))
 
 
-# --- arrays in, arrays out ----------------------------------------------------------------
+def balanced_accuracy(probs, labels) -> float:
+    """The mean over the classes present in ``labels [N]`` of their recall, the share of
+    their rows whose top class of ``probs [N, C]`` is right: a majority-class guess
+    scores ``1 / (classes present)``."""
+    probs, labels = np.asarray(probs), np.asarray(labels)
+    accuracy(probs, labels)  # the same checks
+    hit = np.argmax(probs, axis=-1) == labels
+    return float(np.mean([hit[labels == c].mean() for c in np.unique(labels)]))
 
 
-def to_arrays(module: Recogniser | SkeletonClassifier) -> dict[str, np.ndarray]:
-    """The module's state as a flat dict of arrays keyed by state path
-    (``"state/encoder/embed/kernel"``, ...); rebuild with :func:`recogniser_from_arrays` /
-    :func:`skeleton_from_arrays` and the same config and class count."""
-    return {_flat_key(path): np.asarray(var.get_value())
-            for path, var in nnx.to_flat_state(nnx.state(module))}  # fmt: skip
+# --- arrays in, arrays out, and the cache: in actionkit.predict.classifier_io ---------------
+
+_IO = ("to_arrays", "recogniser_from_arrays", "skeleton_from_arrays", "cached_recogniser",
+       "cached_skeleton_classifier", "_digest")  # fmt: skip
 
 
-def _from_arrays(cls, arrays: Mapping, config, num_classes, where: str):
-    config = resolve_config(config)
-    num_classes = _check_classes(num_classes)
-    # the layout from abstract shapes: nothing is initialised
-    shapes = nnx.eval_shape(lambda: cls(config, num_classes, rngs=nnx.Rngs(0)))
-    graphdef, abstract = nnx.split(shapes)
-    flat, expected = [], set()
-    for path, var in nnx.to_flat_state(abstract):
-        key = _flat_key(path)
-        expected.add(key)
-        want = var.get_value()
-        if key not in arrays:
-            raise ValueError(f"{where}: {key}: missing (config or num_classes not the "
-                             f"model's?)")  # fmt: skip
-        a = np.asarray(arrays[key])
-        if a.shape != tuple(want.shape):
-            raise ValueError(f"{where}: {key}: expected shape {list(want.shape)}, "
-                             f"got {list(a.shape)}")  # fmt: skip
-        if a.dtype.kind != "f" or not np.isfinite(a).all():
-            raise ValueError(f"{where}: {key}: expected finite floats, got {a.dtype}")
-        flat.append((path, var.replace(jnp.asarray(a, want.dtype))))
-    extra = sorted(k for k in arrays if k not in expected)
-    if extra:
-        raise ValueError(f"{where}: unexpected keys {extra[:5]}")
-    return nnx.merge(graphdef, nnx.from_flat_state(flat))
+def __getattr__(name: str):
+    # loaded on first use (PEP 562), so either module can be imported first
+    if name in _IO:
+        from . import classifier_io
 
-
-def recogniser_from_arrays(arrays: Mapping, config: ClassifierConfig | str, num_classes: int,
-                           where: str = "recogniser") -> Recogniser:  # fmt: skip
-    """The inverse of :func:`to_arrays` for a :class:`Recogniser` of ``config`` and
-    ``num_classes``; every array checked (key, shape, finite floats), ``ValueError``
-    naming ``where`` and the key otherwise."""
-    return _from_arrays(Recogniser, arrays, config, num_classes, where)
-
-
-def skeleton_from_arrays(arrays: Mapping, config: ClassifierConfig | str, num_classes: int,
-                         where: str = "skeleton classifier") -> SkeletonClassifier:  # fmt: skip
-    """The inverse of :func:`to_arrays` for a :class:`SkeletonClassifier`."""
-    return _from_arrays(SkeletonClassifier, arrays, config, num_classes, where)
-
-
-# --- cached classifiers -------------------------------------------------------------------
-
-
-def _digest(*arrays) -> str:
-    # the training data's identity for the cache key: dtype, shape and bytes of each
-    h = hashlib.sha256()
-    for a in arrays:
-        a = np.ascontiguousarray(a)
-        h.update(f"{a.dtype.str} {a.shape}\n".encode())
-        h.update(a.tobytes())
-    return h.hexdigest()
-
-
-def _cached(name, build, x, labels, num_classes, key_seed, config, cache, progress):
-    from .. import cache as cache_module
-    from ..body import rotations
-
-    config = resolve_config(config)
-    cache = cache if cache is not None else cache_module.Cache()
-    x = np.asarray(x, np.float32)
-    labels = np.asarray(labels)
-    settings = {"config": config.to_json(), "num_classes": int(num_classes),
-                "seed": int(key_seed), "data": _digest(x, labels)}  # fmt: skip
-
-    def compute():
-        model = build(x, labels, num_classes, jax.random.key(int(key_seed)), config,
-                      progress=progress)  # fmt: skip
-        return to_arrays(model)
-
-    return cache.get_or_compute(name, settings, compute, code=[rotations]), config
-
-
-def cached_recogniser(name: str, obs_pose, labels, num_classes: int, key_seed: int = 0,
-                      config: ClassifierConfig | str = "default", *, cache=None,
-                      progress: bool = False) -> Recogniser:  # fmt: skip
-    """:func:`train_recogniser` with ``jax.random.key(key_seed)``, from the result cache
-    (an :class:`actionkit.cache.Cache`, default the default folder); the entry is keyed
-    by the config, the seed, the class count and a digest of the training data."""
-    arrays, config = _cached(name, train_recogniser, obs_pose, labels, num_classes, key_seed,
-                             config, cache, progress)  # fmt: skip
-    return recogniser_from_arrays(arrays, config, num_classes, where=f"cache entry {name}")
-
-
-def cached_skeleton_classifier(name: str, joints, labels, num_classes: int, key_seed: int = 0,
-                               config: ClassifierConfig | str = "default", *, cache=None,
-                               progress: bool = False) -> SkeletonClassifier:  # fmt: skip
-    """:func:`train_skeleton_classifier` with ``jax.random.key(key_seed)``, from the result
-    cache (keyed as :func:`cached_recogniser`)."""
-    arrays, config = _cached(name, train_skeleton_classifier, joints, labels, num_classes,
-                             key_seed, config, cache, progress)  # fmt: skip
-    return skeleton_from_arrays(arrays, config, num_classes, where=f"cache entry {name}")
+        return getattr(classifier_io, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
