@@ -208,7 +208,7 @@ def cached_windows(
     """``{split: Windows}`` for ``dataset`` from the result cache (see the module docstring);
     ``preset`` names the regressor preset whose estimates are the input."""
     from .. import cache as cache_module
-    from ..estimate import regressor, train
+    from ..estimate import mixed, regressor, train
     from ..memory import sources
     from ..motion import observe, splits
 
@@ -236,6 +236,7 @@ def cached_windows(
     code = [
         regressor,
         train,
+        mixed,
         observe,
         splits,
         *sources.synthetic_modules(__import__("actionkit.motion.synthetic", fromlist=["x"])),

@@ -20,7 +20,6 @@ import dataclasses
 import math
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
 from . import model as M
@@ -114,19 +113,6 @@ def _key(seed: int, *names: str):
 # --- what every run of a dataset and seed shares ----------------------------------------
 
 
-def _true_joints(basis, pose, betas, chunk: int = 256) -> np.ndarray:
-    """``[N, T, 72]``, ``[N, 10]`` -> ``[N, T, 24, 3]`` (forward kinematics, no mesh)."""
-    fn = jax.jit(
-        lambda p, b: T._joints(basis, p, jnp.broadcast_to(b[:, None], p.shape[:2] + b.shape[-1:]))
-    )
-    out = []
-    for a in range(0, len(pose), chunk):
-        idx = np.arange(a, min(a + chunk, len(pose)))
-        pad = np.resize(idx, chunk)
-        out.append(np.asarray(fn(pose[pad], betas[pad]))[: len(idx)])
-    return np.concatenate(out)
-
-
 def bank_for(dataset: str, *, k: int = 3, agnostic: bool = False, cache=None, progress=False):
     from ..memory.bank import BankConfig
     from ..memory.dynamics import ItemSpec
@@ -145,7 +131,7 @@ def context(
     from ..body.makehuman.build import load_body
     from ..estimate.train import joint_basis
     from . import classifiers as C
-    from .data import OBSERVED, cached_windows
+    from .data import OBSERVED, SPLITS, cached_windows
 
     cache = cache if cache is not None else cache_module.Cache()
     windows = cached_windows(dataset, cache=cache, progress=progress)
@@ -158,24 +144,30 @@ def context(
         "seed": seed,
         "preset": preset_c,
         "classes": list(train_w.classes),
+        "selection": "validation",  # both classifiers keep their best validation step
+        "skeleton_betas": "zero",
     }
 
     def compute():
+        val = windows["validation"]
         rec = C.train_recogniser(
             train_w.obs_pose,
             train_w.label,
             n_cls,
             _key(seed, "recogniser"),
             preset_c,
+            validation=(val.obs_pose, val.label),
             progress=progress,
         )
-        joints = _true_joints(basis, train_w.pose[:, OBSERVED:], train_w.betas)
+        # the skeleton classifier reads mean-shape joints (beta = 0): with one subject per
+        # class, bone lengths alone would name the class
+        joints = {s: C.mean_shape_joints(basis, windows[s].pose[:, OBSERVED:]) for s in SPLITS}
         skel = C.train_skeleton_classifier(
-            joints, train_w.label, n_cls, _key(seed, "skeleton"), preset_c, progress=progress
-        )
+            joints["train"], train_w.label, n_cls, _key(seed, "skeleton"), preset_c,
+            validation=(joints["validation"], val.label), progress=progress,
+        )  # fmt: skip
         probs = {s: C.recognise(rec, windows[s].obs_pose) for s in ("validation", "test")}
-        test_joints = _true_joints(basis, windows["test"].pose[:, OBSERVED:], windows["test"].betas)
-        skel_acc = C.accuracy(C.classify(skel, test_joints), windows["test"].label)
+        skel_acc = C.accuracy(C.classify(skel, joints["test"]), windows["test"].label)
         return {
             "recogniser": C.to_arrays(rec),
             "skeleton": C.to_arrays(skel),

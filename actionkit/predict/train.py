@@ -286,11 +286,17 @@ def loss_terms(
     if classifier_def is not None:
         from .classifiers import skeleton_log_probs
 
+        # the classifier reads mean-shape joints (beta = 0), as it was trained: with one
+        # subject per class, bone lengths would name the class
         fut = slice(-future, None)
-        log_c = jax.lax.stop_gradient(
-            skeleton_log_probs(classifier_def, frozen.classifier, truth[:, fut])
+        zero = jnp.zeros_like(out.betas[:, fut])
+        true_future = batch.pose[:, sl][:, fut]
+        log_c = jax.lax.stop_gradient(skeleton_log_probs(
+            classifier_def, frozen.classifier, _joints(frozen.basis, true_future, zero)
+        ))  # fmt: skip
+        log_hat = skeleton_log_probs(
+            classifier_def, frozen.classifier, _joints(frozen.basis, out.pose[:, fut], zero)
         )
-        log_hat = skeleton_log_probs(classifier_def, frozen.classifier, joints[:, fut])
         terms["action"] = jnp.mean(jnp.sum(jnp.exp(log_c) * (log_c - log_hat), -1))
     return terms
 
