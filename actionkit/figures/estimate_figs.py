@@ -3,7 +3,9 @@
 - estimated against true bodies over one test clip of each dataset: the frozen
   regressor, the refinement and the truth, frame for frame;
 - the error of every LSP joint, both estimators, both datasets' test splits;
-- the pose prior's components drawn as bodies (their means), with their weights.
+- the pose prior's components drawn as bodies (their means), with their weights;
+- the regressors compared on every test set (synthetic-only, mixed, refined), and on CMU
+  per class; it also writes ``figures/results/estimation_{dataset}.json``.
 
 Everything comes from :func:`actionkit.estimate.results.test_results` and
 :func:`actionkit.estimate.prior.cached_prior` through the figures' cache. "The regressor"
@@ -186,3 +188,79 @@ def estimate_prior_components(ctx: FigureContext) -> Figure:
         draw_prior_components(sub, model, prior)
         sub.suptitle(f"{dataset} training poses", fontsize=10)
     return fig
+
+
+# --- the regressors compared: what seeing real motion buys --------------------------------
+
+COMPARE_TITLE = "The regressors on each test set: synthetic-only, mixed (synthetic + CMU), refined"
+COMPARE_METHODS = {"mean_pose": "mean pose", "regressor_synthetic": "synthetic-only",
+                   "regressor_mixed": "mixed", "refinement": "mixed + refinement"}  # fmt: skip
+COMPARE_COLORS = {"mean_pose": "0.6", "regressor_synthetic": "#d9a03b",
+                  "regressor_mixed": "#a5503b", "refinement": "#3b6ea5"}  # fmt: skip
+_ESTIMATION: dict = {}
+
+
+def estimation_records(ctx: FigureContext) -> dict:
+    """``{dataset: (records, per_class)}`` of :mod:`actionkit.estimate.report` (once per
+    process and cache), written to ``ctx.out_dir / "results"`` as ``estimation_*.json``."""
+    key = id(ctx.cache)
+    if key not in _ESTIMATION:
+        from ..estimate import report
+        from ..predict import tables
+
+        folder = None if ctx.out_dir is None else ctx.out_dir / "results"
+        if folder is not None:
+            folder.mkdir(parents=True, exist_ok=True)
+            paths = report.estimation_report(cache=ctx.cache, folder=folder, progress=True)
+            _ESTIMATION[key] = {}
+            for dataset, path in paths.items():
+                meta, records = tables.load_results(path)
+                _ESTIMATION[key][dataset] = (records, meta["pa_mpjpe_per_class"])
+        else:
+            _ESTIMATION[key] = {
+                d: report.dataset_records(d, report.dataset_errors(d, cache=ctx.cache))
+                for d in ("synthetic", "cmu")
+            }
+    return _ESTIMATION[key]
+
+
+def draw_regressor_comparison(fig: Figure, found: dict) -> Figure:
+    """PA-MPJPE and MPJPE of every method on each test set (bars), and CMU per class."""
+    groups = [("synthetic", "test", "synthetic test"), ("cmu", "test", "CMU test"),
+              ("cmu", "test_first_release", "CMU first-release test")]  # fmt: skip
+    axes = fig.subplots(1, 3, width_ratios=(1, 1, 1.6))
+    width = 0.8 / len(COMPARE_METHODS)
+    for ax, metric in zip(axes[:2], ("pa_mpjpe", "mpjpe")):
+        for k, method in enumerate(COMPARE_METHODS):
+            values = []
+            for dataset, split, _ in groups:
+                recs = found[dataset][0]
+                values.append(next(r["value"] for r in recs if r["method"] == method
+                                   and r["metric"] == metric and r["split"] == split))  # fmt: skip
+            bars = ax.bar(np.arange(len(groups)) + (k - 1.5) * width, values, width,
+                          color=COMPARE_COLORS[method], label=COMPARE_METHODS[method])  # fmt: skip
+            ax.bar_label(bars, fmt="%.0f", fontsize=7)
+        ax.set_xticks(np.arange(len(groups)), [g[2] for g in groups], fontsize=8)
+        ax.set_ylabel(f"{'PA-MPJPE' if metric == 'pa_mpjpe' else 'MPJPE'} (mm)")
+    axes[0].axhline(80, color="0.3", lw=0.8, ls=":")
+    axes[0].text(2.45, 81, "CMU target 80 mm", ha="right", va="bottom", fontsize=7, color="0.3")
+    axes[0].set_title("after Procrustes", fontsize=10)
+    axes[1].set_title("pelvis aligned only", fontsize=10)
+    fig.legend(*axes[0].get_legend_handles_labels(), loc="outside upper right", ncols=4,
+               frameon=False, fontsize=8)  # fmt: skip
+    per_class = found["cmu"][1]
+    classes = sorted(per_class["regressor_mixed"])
+    x = np.arange(len(classes))
+    for k, method in enumerate(COMPARE_METHODS):
+        v = [np.nan if per_class[method][c] is None else per_class[method][c] for c in classes]
+        axes[2].bar(x + (k - 1.5) * width, v, width, color=COMPARE_COLORS[method])
+    axes[2].set_xticks(x, classes, rotation=30, ha="right", fontsize=8)
+    axes[2].set(ylabel="PA-MPJPE (mm)", title="CMU test, per class")
+    return fig
+
+
+@register("estimate_regressors", title=COMPARE_TITLE)
+def estimate_regressors(ctx: FigureContext) -> Figure:
+    fig = Figure(figsize=(14, 4.2), layout="constrained")
+    fig.suptitle(COMPARE_TITLE, x=0.01, ha="left", fontsize=12, color=TITLE_COLOR)
+    return draw_regressor_comparison(fig, estimation_records(ctx))
