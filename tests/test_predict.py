@@ -337,3 +337,23 @@ def test_train_step_runs_on_the_mesh(windows, frozen):
             T.shard_batch(batch)
     else:
         assert T.shard_batch(jax.tree.map(jnp.asarray, batch)).pose.shape[0] == 3
+
+
+def test_action_loss_reads_mean_shape_joints(windows, frozen):
+    """The skeleton classifier sees β = 0 joints: the true shape moves the parameter term
+    but not the action term (with one subject per class, bones would name the class)."""
+    from actionkit.predict import classifiers as C
+
+    skel = C.SkeletonClassifier(C.CLASSIFIER_PRESETS["tiny"], len(CLASSES), rngs=nnx.Rngs(0))
+    skel.eval()
+    graphdef, state = nnx.split(skel)
+    with_skel = T.Frozen(frozen.basis, frozen.bank, frozen.prior, state)
+    model = M.init_predictor(TINY, jax.random.key(2))
+    model.eval()
+    batch = jax.tree.map(jnp.asarray, T.make_batch(windows, np.arange(8)))
+    other = batch._replace(betas=batch.betas + 1.5)
+    a = T.loss_terms(model, batch, with_skel, classifier_def=graphdef)
+    b = T.loss_terms(model, other, with_skel, classifier_def=graphdef)
+    assert float(a["action"]) >= 0 and np.isfinite(float(a["action"]))
+    np.testing.assert_allclose(float(b["action"]), float(a["action"]), rtol=1e-5, atol=1e-7)
+    assert abs(float(b["parameter"]) - float(a["parameter"])) > 1e-3 * float(a["parameter"])
