@@ -33,3 +33,15 @@ def test_samples_load_without_the_clip_folder(tmp_path, monkeypatch):
     monkeypatch.setenv("ACTIONKIT_CMU_DIR", str(tmp_path))  # an empty folder: repository only
     alone = cmu.load_cmu_joints("jump/16_02_cmunames.bvh")
     assert alone.shape == with_folder.shape and (alone == with_folder).all()
+
+
+def test_manifest_row_falls_back_to_the_packaged_samples(tmp_path):
+    # an empty folder stands for a machine without the shared CMU clips
+    row = cmu.manifest_row("jump/02_04.bvh", root=tmp_path)
+    assert row["cmu_description"] == "jump, balance" and row["fps"] == "120"
+    with pytest.raises(FileNotFoundError, match="climb/01_02.bvh: not a packaged sample"):
+        cmu.manifest_row("climb/01_02.bvh", root=tmp_path)
+    (tmp_path / "MANIFEST.csv").write_text("file,action\nclimb/01_02.bvh,climb\n")
+    assert cmu.manifest_row("climb/01_02.bvh", root=tmp_path)["action"] == "climb"
+    with pytest.raises(KeyError, match="not in"):
+        cmu.manifest_row("climb/99_99.bvh", root=tmp_path)

@@ -126,13 +126,25 @@ def read_manifest(root=None) -> list[dict]:
         return list(csv.DictReader(fh))
 
 
+def manifest_row(path, root=None) -> dict:
+    """The manifest row of clip ``path`` (e.g. ``"jump/02_04.bvh"``): from the CMU folder's
+    ``MANIFEST.csv``, or, where that folder is absent, from the packaged samples' own
+    ``SAMPLES.csv`` (:data:`SAMPLES`). ``KeyError`` when neither lists it."""
+    return _row(str(path), root)
+
+
 def _row(path_row, root) -> dict:
     if isinstance(path_row, dict):
         return path_row
     rel = Path(path_row)
     rel = rel.relative_to(cmu_dir(root)) if rel.is_absolute() else rel
     folder = cmu_dir(root)
-    if not (folder / "MANIFEST.csv").exists() and rel.as_posix() in SAMPLES:
+    if not (folder / "MANIFEST.csv").exists():
+        if rel.as_posix() not in SAMPLES:
+            raise FileNotFoundError(
+                f"{rel.as_posix()}: not a packaged sample ({sorted(SAMPLES)}), and {folder} "
+                "has no MANIFEST.csv (pass the CMU folder, or set ACTIONKIT_CMU_DIR)"
+            )
         folder = DATA_DIR / "bvh"  # only the repository: the shipped samples' own rows
     with open(folder / ("MANIFEST.csv" if folder == cmu_dir(root) else "SAMPLES.csv"),
               newline="") as fh:  # fmt: skip
