@@ -1,6 +1,6 @@
-"""ACTOR at a preset: training steps/s (one model, and a seed's eleven in lockstep),
-generated frames/s, and the step's FLOPs against this machine's matmul roofline, all
-measured in this process.
+"""ACTOR at a preset: training steps/s (one model, and a seed's eleven in lockstep, each
+against the reference step that poses L_V's targets every step), generated frames/s, and the
+step's FLOPs against this machine's matmul roofline, all measured in this process.
 
     .venv/bin/python benchmarks/bench_actor.py                  # default preset
     .venv/bin/python benchmarks/bench_actor.py --preset tiny    # quick
@@ -42,8 +42,10 @@ def random_motions(key, classes: int = 12, per_class: int = 6, frames: int = 120
     return D.motions_from_rows(clips, np.repeat(np.arange(classes), per_class))
 
 
-def step_rate(motions, body, mc, tc, k: int, steps: int):
-    """``(seconds per step, FLOPs per step)`` of ``k`` models in lockstep."""
+def step_rate(motions, body, mc, tc, k: int, steps: int, precomputed: bool = True):
+    """``(seconds per step, FLOPs per step)`` of ``k`` models in lockstep; ``precomputed``:
+    L_V's targets gathered from per-frame vertices (what training does), else posed from
+    every crop at every step (the reference's way, and the kit's before)."""
     models = [T.init_actor(mc, jax.random.key(i)) for i in range(k)]
     graphdef, _, rest = nnx.split(models[0], nnx.Param, ...)
     params = jax.tree.map(
@@ -58,6 +60,7 @@ def step_rate(motions, body, mc, tc, k: int, steps: int):
     w = jnp.ones((k, 2))
     kw = dict(graphdef=graphdef, tx=tx, config=tc, num_classes=mc.num_classes)
     rows = jnp.broadcast_to(motions.rows, (k,) + motions.rows.shape)
+    kw["targets"] = T.stacked_targets(body, rows) if precomputed else None
     compiled = T.train_step.lower(params, opt, rest, motions, rows, body, keys, w, **kw).compile()
     cost = compiled.cost_analysis()
     cost = cost[0] if isinstance(cost, list | tuple) else cost
@@ -120,6 +123,9 @@ def main():
     body = B.motion_body(load_body())
     one_s, one_flops = step_rate(motions, body, mc, tc, 1, args.steps)
     many_s, many_flops = step_rate(motions, body, mc, tc, 11, max(2, args.steps // 3))
+    ref_one_s, _ = step_rate(motions, body, mc, tc, 1, args.steps, precomputed=False)
+    ref_many_s, _ = step_rate(motions, body, mc, tc, 11, max(2, args.steps // 3),
+                              precomputed=False)  # fmt: skip
     model = T.init_actor(mc, jax.random.key(2))
     labels = np.arange(240, dtype=np.int32) % 12
     gen_s = best_time(
@@ -131,10 +137,12 @@ def main():
           f"{mc.layers} layers; batch {tc.batch_size} x {tc.max_frames} frames; L_V on "
           f"{body.vertices.shape[0]} vertices; {len(jax.local_devices())} device(s): "
           f"{jax.devices()[0].device_kind}")  # fmt: skip
-    print(f"training, one model: {1 / one_s:8.2f} steps/s")
+    print(f"training, one model: {1 / one_s:8.2f} steps/s ({ref_one_s / one_s:.2f}x the "
+          f"reference step, L_V's targets posed every step: {1 / ref_one_s:.2f})")
     print(
         f"training, 11 models in lockstep (a seed's sweep and sources): {11 / many_s:8.2f} "
-        f"model-steps/s ({one_s * 11 / many_s:.2f}x one model's)"
+        f"model-steps/s ({one_s * 11 / many_s:.2f}x one model's; {ref_many_s / many_s:.2f}x "
+        f"the reference step's {11 / ref_many_s:.2f})"
     )
     print(f"generation: {240 * 60 / gen_s:10.0f} frames/s (240 motions of 60 frames)")
     print(f"step FLOPs (XLA cost analysis, one model): {one_flops / 1e9:8.3f} GFLOP")

@@ -196,6 +196,53 @@ def test_one_step_lowers_the_loss(motions, body, config):
     assert after < before
 
 
+def test_precomputed_targets_are_the_crops_own_vertices(motions, body):
+    """L_V's targets gathered from per-frame vertices and turned like their crop equal the
+    vertices posed from the crop itself (every real frame; padded ones are masked out)."""
+    x, mask, _, index, turn = D.sample_crops(motions, jax.random.key(4), 8, 24, 10, C)
+    assert not np.allclose(np.asarray(turn), np.eye(3))  # the crops were turned
+    posed = B.to_vertices(body, R.safe_rows(x, mask), translate=False)
+    per_frame = B.frame_vertices(body, motions.rows, chunk=16)  # F = 9 clips, not whole chunks
+    assert per_frame.shape == (motions.rows.shape[0], body.vertices.shape[0], 3)
+    gathered = T.crop_targets(body, per_frame, index, turn)
+    m = np.asarray(mask)
+    # vertices are ~1 m from the origin: float32 rounding of two routes is ~1e-7 m
+    np.testing.assert_allclose(np.asarray(gathered)[m], np.asarray(posed)[m], atol=2e-6)
+
+
+def test_precomputed_targets_keep_the_loss_and_gradient(motions, body, actor):
+    """The same loss and gradient whether L_V's targets are posed per step or gathered."""
+    from flax import nnx
+
+    x, mask, y, index, turn = D.sample_crops(motions, jax.random.key(5), 6, 24, 10, C)
+    v_true = T.crop_targets(body, B.frame_vertices(body, motions.rows), index, turn)
+    graphdef, params, rest = nnx.split(actor, nnx.Param, ...)
+
+    def value(p, v):
+        return T.loss(nnx.merge(graphdef, p, rest, copy=True), body, x, mask, y, None,
+                      v_true=v)[0]  # fmt: skip
+
+    (a, ga), (b, gb) = (jax.value_and_grad(value)(params, v) for v in (None, v_true))
+    np.testing.assert_allclose(float(b), float(a), rtol=1e-5)
+    flat_a, flat_b = jax.tree.leaves(ga), jax.tree.leaves(gb)
+    scale = max(float(jnp.max(jnp.abs(g))) for g in flat_a)
+    for g, h in zip(flat_a, flat_b):
+        np.testing.assert_allclose(np.asarray(h), np.asarray(g), atol=1e-4 * scale)
+    # and one lockstep step both ways reports the same terms
+    tc = T.TrainConfig(steps=1, batch_size=4, min_frames=10, max_frames=24)
+    rows = jnp.broadcast_to(motions.rows, (2,) + motions.rows.shape)
+    terms = []
+    for targets in (None, T.stacked_targets(body, rows)):
+        stacked = jax.tree.map(lambda a: jnp.stack([a, a]), params)
+        tx = T.make_optimizer(tc)
+        out = T.train_step(stacked, jax.vmap(tx.init)(stacked), rest, motions, rows, body,
+                           jax.random.split(jax.random.key(6), 2), jnp.ones((2, 2)), targets,
+                           graphdef=graphdef, tx=tx, config=tc, num_classes=C)  # fmt: skip
+        terms.append({k: np.asarray(v) for k, v in out[2].items()})
+    for k in terms[0]:
+        np.testing.assert_allclose(terms[1][k], terms[0][k], rtol=1e-5, err_msg=k)
+
+
 def test_train_actors_matches_one_model(motions, body, config):
     """K models trained together equal each trained alone (same keys)."""
     tc = T.TrainConfig(steps=3, batch_size=4, min_frames=10, max_frames=24)

@@ -125,3 +125,30 @@ def to_vertices(body: MotionBody, x, translate: bool = True) -> jax.Array:
     posed = _lift(body.vertices, blend) + blend
     skinned = linear_blend_skinning(body.weights, transforms, posed)
     return skinned + x[..., 24, None, :3] if translate else skinned
+
+
+def frame_vertices(body: MotionBody, rows, chunk: int = 2048) -> jax.Array:
+    """Every frame's subset vertices about the root, ``rows [F, 25, 6] -> [F, N, 3]``, as
+    :func:`to_vertices` with ``translate=False`` gives them, in chunks of ``chunk`` frames.
+
+    L_V's targets depend on the data alone: computed once per clip frame here, a crop's
+    are a gather and a turn (:func:`turned`), not forward kinematics and skinning every step.
+    """
+    rows = jnp.asarray(rows, jnp.float32)
+    fn = jax.jit(lambda r: to_vertices(body, r, translate=False))
+    n, pad = rows.shape[0], (-rows.shape[0]) % chunk
+    if pad:  # whole chunks: one compiled shape (the identity pose fills the tail)
+        from .rows import safe_rows
+
+        rows = safe_rows(jnp.concatenate([rows, jnp.zeros((pad,) + rows.shape[1:], rows.dtype)]),
+                         jnp.arange(n + pad) < n)  # fmt: skip
+    out = [fn(rows[a : a + chunk]) for a in range(0, n + pad, chunk)]
+    return jnp.concatenate(out)[:n]
+
+
+def turned(body: MotionBody, vertices, turn) -> jax.Array:
+    """Vertices about the root ``[B, T, N, 3]`` of frames whose root was turned by
+    ``turn [B, 3, 3]`` (:func:`actionkit.actor.data.heading_turn`): turning the root turns
+    every vertex about the root's rest position, which :func:`to_vertices` keeps fixed."""
+    pivot = _lift(body.rest_joints[0], vertices)
+    return jnp.einsum("bij,btnj->btni", turn, vertices - pivot) + pivot

@@ -90,6 +90,15 @@ def sample_batch(motions: Motions, key, batch_size: int, max_frames: int, min_fr
     Returns ``x [B, max_frames, 25, 6]``, ``mask [B, max_frames]``, ``y [B]`` int32; the
     batch's duration is uniform in ``[min_frames, max_frames]``.
     """
+    return sample_crops(motions, key, batch_size, max_frames, min_frames, num_classes)[:3]
+
+
+def sample_crops(motions: Motions, key, batch_size: int, max_frames: int, min_frames: int,
+                 num_classes: int):  # fmt: skip
+    """:func:`sample_batch`'s crops, and where they came from: ``(x, mask, y, index
+    [B, max_frames], turn [B, 3, 3])``, ``index`` the frame of ``rows`` each crop frame
+    copies and ``turn`` the rotation :func:`face_forward` gave it (what per-frame
+    precomputed quantities need, e.g. the L_V targets of :func:`actionkit.actor.body.turned`)."""
     k_class, k_clip, k_len, k_start = jax.random.split(key, 4)
     y = jax.random.randint(k_class, (batch_size,), 0, num_classes)
     # a clip of class y, uniformly: Gumbel-max over that class's clips
@@ -102,35 +111,50 @@ def sample_batch(motions: Motions, key, batch_size: int, max_frames: int, min_fr
     start = motions.starts[clip] + jnp.floor(
         jax.random.uniform(k_start, (batch_size,)) * room
     ).astype(jnp.int32)
-    return crop(motions, start, length, max_frames) + (y,)
+    x, mask, index, turn = _crop(motions, start, length, max_frames)
+    return x, mask, y, index, turn
 
 
 def crop(motions: Motions, start, length, max_frames: int):
     """Frames ``start[i] : start[i] + length[i]`` of ``rows``, translation relative to the
     first, padded to ``max_frames`` with zeros: ``(x [B, T, 25, 6], mask [B, T])``."""
+    return _crop(motions, start, length, max_frames)[:2]
+
+
+def _crop(motions: Motions, start, length, max_frames: int):
     t = jnp.arange(max_frames)
     mask = t[None, :] < length[:, None]
     idx = start[:, None] + jnp.minimum(t[None, :], length[:, None] - 1)
     x = motions.rows[idx]  # [B, T, 25, 6]
-    x = face_forward(x.at[:, :, 24, :].add(-x[:, :1, 24, :]))
-    return jnp.where(mask[:, :, None, None], x, 0.0), mask
+    turn = heading_turn(x)
+    x = _turned(x.at[:, :, 24, :].add(-x[:, :1, 24, :]), turn)
+    return jnp.where(mask[:, :, None, None], x, 0.0), mask, idx, turn
+
+
+def heading_turn(x):
+    """``[B, T, 25, 6] -> [B, 3, 3]``: ``R_y(-yaw)``, the turn about the vertical (Y) that
+    makes each crop face +Z at its first frame (:func:`face_forward`)."""
+    r0 = rotation_6d_to_matrix(x[:, 0, 0])  # [B, 3, 3] the root at frame 0
+    yaw = jnp.arctan2(r0[:, 0, 2], r0[:, 2, 2])  # where the body's +Z points, about Y
+    c, s = jnp.cos(-yaw), jnp.sin(-yaw)
+    zero, one = jnp.zeros_like(c), jnp.ones_like(c)
+    return jnp.stack([jnp.stack([c, zero, s], -1), jnp.stack([zero, one, zero], -1),
+                      jnp.stack([-s, zero, c], -1)], -2)  # fmt: skip
 
 
 def face_forward(x):
     """Turn crops ``[B, T, 25, 6]`` about the vertical (Y) so that each faces +Z at its
     first frame: the root rotation and the translation (already relative to frame 0) are
-    rotated by the inverse of frame 0's heading.
+    rotated by the inverse of frame 0's heading (:func:`heading_turn`).
 
     The clips come with any heading (a synthetic subject or a CMU take faces anywhere), so
     without this a walk's travel would point anywhere and neither the model nor the
     recogniser could tell it from the class. HumanAct12, the reference's data, is filmed
     facing roughly one way; this gives the kit's data the same property."""
-    r0 = rotation_6d_to_matrix(x[:, 0, 0])  # [B, 3, 3] the root at frame 0
-    yaw = jnp.arctan2(r0[:, 0, 2], r0[:, 2, 2])  # where the body's +Z points, about Y
-    c, s = jnp.cos(-yaw), jnp.sin(-yaw)
-    zero, one = jnp.zeros_like(c), jnp.ones_like(c)
-    turn = jnp.stack([jnp.stack([c, zero, s], -1), jnp.stack([zero, one, zero], -1),
-                      jnp.stack([-s, zero, c], -1)], -2)  # [B, 3, 3] = R_y(-yaw)  # fmt: skip
+    return _turned(x, heading_turn(x))
+
+
+def _turned(x, turn):
     root = jnp.einsum("bij,btjk->btik", turn, rotation_6d_to_matrix(x[:, :, 0]))
     transl = jnp.einsum("bij,btj->bti", turn, x[:, :, 24, :3])
     x = x.at[:, :, 0].set(matrix_to_rotation_6d(root))

@@ -7,7 +7,10 @@ The loss of one batch, as in the reference:
 - ``L_V``: mean squared error over the real frames' vertices, both motions posed on the
   mean-shape body (the fixed subset of :mod:`actionkit.actor.body`) about the root: the
   translation is learnt through its row in ``L_P`` (where a walk's metres of travel would
-  otherwise swamp the pose in both terms);
+  otherwise swamp the pose in both terms). The targets depend on the data alone, so
+  training poses them once per clip frame (:func:`stacked_targets`) and a crop's are a
+  gather and its heading turn (:func:`crop_targets`): the same loss, without forward
+  kinematics and skinning of the targets at every step;
 - ``L_KL``: ``KL(q(z | x, y) || N(0, I))`` summed over the batch and the latent
   dimensions (the reference's reduction), weighted by :data:`LAMBDA_KL` = 1e-5;
 
@@ -41,8 +44,8 @@ import optax
 from flax import nnx
 
 from . import model as M
-from .body import MotionBody, to_vertices
-from .data import Motions, sample_batch
+from .body import MotionBody, frame_vertices, to_vertices, turned
+from .data import Motions, sample_crops
 from .rows import safe_rows
 
 FORMAT = "actionkit-actor-v1"
@@ -103,14 +106,19 @@ def _check_key(key, name: str = "key") -> None:
 # --- the loss ---------------------------------------------------------------------------
 
 
-def loss_sums(model: M.Actor, body: MotionBody, x, mask, y, key) -> dict:
+def loss_sums(model: M.Actor, body: MotionBody, x, mask, y, key, v_true=None) -> dict:
     """The un-normalised pieces of the loss on one (slice of a) batch: sums of squares of
-    the rows and of the vertices over the real frames, their counts, and the KL sum."""
+    the rows and of the vertices over the real frames, their counts, and the KL sum.
+
+    ``v_true [B, T, N, 3]``: the crops' target vertices about the root, when precomputed
+    (:func:`crop_targets`); by default computed here from ``x``, as the reference does."""
     xhat, mu, logvar = model(x, mask, y, key)
     m = mask[:, :, None, None].astype(x.dtype)
     frames = jnp.sum(mask)
     # vertices about the root: the translation is L_P's (its row), L_V compares the bodies
-    v_true = jax.lax.stop_gradient(to_vertices(body, safe_rows(x, mask), translate=False))
+    if v_true is None:
+        v_true = to_vertices(body, safe_rows(x, mask), translate=False)
+    v_true = jax.lax.stop_gradient(v_true)
     v_hat = to_vertices(body, safe_rows(xhat, mask), translate=False)
     n_vert = body.vertices.shape[0]
     return {
@@ -134,9 +142,17 @@ def combine(sums: Mapping, weights) -> tuple[jax.Array, dict]:
     return total, terms
 
 
-def loss(model, body, x, mask, y, key, weights=(1.0, 1.0)):
+def loss(model, body, x, mask, y, key, weights=(1.0, 1.0), v_true=None):
     """The loss of one batch on one device: ``(L, {"reconstruction", "vertices", "kl"})``."""
-    return combine(loss_sums(model, body, x, mask, y, key), weights)
+    return combine(loss_sums(model, body, x, mask, y, key, v_true), weights)
+
+
+def crop_targets(body: MotionBody, targets, index, turn):
+    """The L_V targets of crops from their frames' precomputed vertices: ``targets
+    [F, N, 3]`` (:func:`~actionkit.actor.body.frame_vertices` of ``rows``), ``index [B, T]``
+    and ``turn [B, 3, 3]`` of :func:`~actionkit.actor.data.sample_crops` -> ``[B, T, N, 3]``.
+    Padded frames get their clip's last frame: the loss masks them out."""
+    return turned(body, targets[index], turn)
 
 
 @functools.cache
@@ -156,11 +172,12 @@ def mesh():
     return Mesh(np.array(jax.local_devices()), (AXIS,))
 
 
-def local_step(params, opt_state, x, mask, y, keys, weights, body, *, graphdef, rest, tx):
+def local_step(params, opt_state, x, mask, y, v_true, keys, weights, body, *, graphdef, rest,
+               tx):  # fmt: skip
     """One device's share of :func:`train_step`, inside a context naming :data:`AXIS`:
     every model's slice of its batch (``x [K, B / devices, ...]``)."""
 
-    def one(p, o, x, mask, y, key, w):
+    def one(p, o, x, mask, y, v_true, key, w):
         key = jax.random.fold_in(key, jax.lax.axis_index(AXIS))
         counts = jax.lax.psum(
             {"rows_n": jnp.sum(mask) * x.shape[-2] * x.shape[-1],
@@ -168,7 +185,7 @@ def local_step(params, opt_state, x, mask, y, keys, weights, body, *, graphdef, 
 
         def objective(p):
             model = nnx.merge(graphdef, p, rest, copy=True)
-            sums = loss_sums(model, body, x, mask, y, key)
+            sums = loss_sums(model, body, x, mask, y, key, v_true)
             # this device's part of the global loss: global counts, so the psum is exact
             return combine({**sums, **counts}, w)
 
@@ -177,36 +194,48 @@ def local_step(params, opt_state, x, mask, y, keys, weights, body, *, graphdef, 
         updates, o = tx.update(grads, o, p)
         return optax.apply_updates(p, updates), o, {**terms, "loss": value}
 
-    return jax.vmap(one)(params, opt_state, x, mask, y, keys, weights)
+    return jax.vmap(one)(params, opt_state, x, mask, y, v_true, keys, weights)
 
 
 @functools.partial(
     jax.jit, static_argnames=("graphdef", "tx", "config", "num_classes"), donate_argnums=(0, 1)
 )
 def train_step(params, opt_state, rest, motions: Motions, rows, body: MotionBody, keys,
-               weights, *, graphdef, tx, config: TrainConfig, num_classes: int):  # fmt: skip
+               weights, targets=None, *, graphdef, tx, config: TrainConfig,
+               num_classes: int):  # fmt: skip
     """One AdamW step of ``K`` models in lockstep, each on its own batch of crops:
     ``-> (params, opt_state, terms)``, everything stacked ``[K, ...]``.
 
     ``rows [K, F, 25, 6]``: each model's frames, in the clips of ``motions`` (whose own
     ``rows`` are not read): models may learn from different sources of the same clips.
     ``keys [K]``; ``weights [K, 2]``, each model's ``(λ_P, λ_V)`` (traced: one compile
-    serves the whole sweep). Data parallel over :func:`mesh` (see the module docstring)."""
+    serves the whole sweep). ``targets [K, F, N, 3]``: :func:`~actionkit.actor.body.
+    frame_vertices` of each model's ``rows`` (the same loss, without posing the targets
+    every step); ``None`` poses them here. Data parallel over :func:`mesh` (see the module
+    docstring)."""
     from jax.sharding import PartitionSpec as P
 
-    def batch(key, frames):
+    def batch(key, frames, frame_targets):
         k_batch, k_model = jax.random.split(key)
-        x, mask, y = sample_batch(motions._replace(rows=frames), k_batch, config.batch_size,
-                                  config.max_frames, config.min_frames, num_classes)  # fmt: skip
-        return x, mask, y, k_model
+        x, mask, y, index, turn = sample_crops(
+            motions._replace(rows=frames), k_batch, config.batch_size, config.max_frames,
+            config.min_frames, num_classes)  # fmt: skip
+        if frame_targets is None:
+            v_true = to_vertices(body, safe_rows(x, mask), translate=False)
+        else:
+            v_true = crop_targets(body, frame_targets, index, turn)
+        return x, mask, y, v_true, k_model
 
-    x, mask, y, k_model = jax.vmap(batch)(keys, rows)
+    if targets is None:
+        x, mask, y, v_true, k_model = jax.vmap(lambda k, f: batch(k, f, None))(keys, rows)
+    else:
+        x, mask, y, v_true, k_model = jax.vmap(batch)(keys, rows, targets)
     step = functools.partial(local_step, graphdef=graphdef, rest=rest, tx=tx)
     split = P(None, AXIS)  # every model's batch split over the devices
     return jax.shard_map(
-        step, mesh=mesh(), in_specs=(P(), P(), split, split, split, P(), P(), P()),
+        step, mesh=mesh(), in_specs=(P(), P(), split, split, split, split, P(), P(), P()),
         out_specs=(P(), P(), P()), check_vma=False,
-    )(params, opt_state, x, mask, y, k_model, weights, body)  # fmt: skip
+    )(params, opt_state, x, mask, y, v_true, k_model, weights, body)  # fmt: skip
 
 
 # --- whole runs ----------------------------------------------------------------------------
@@ -243,6 +272,23 @@ def _stacked_rows(motions, k: int):
                              f"lengths, labels and rows shape {np.shape(first.rows)}), got "
                              f"rows {np.shape(m.rows)} over other clips")  # fmt: skip
     return first, jnp.stack([jnp.asarray(m.rows) for m in motions])
+
+
+def stacked_targets(body: MotionBody, rows) -> jax.Array:
+    """``rows [K, F, 25, 6] -> [K, F, N, 3]``: every model's per-frame L_V targets
+    (:func:`~actionkit.actor.body.frame_vertices`), posed once per distinct source."""
+    rows = np.asarray(rows)
+    distinct: list[tuple[np.ndarray, jax.Array]] = []
+    out = []
+    for r in rows:
+        for seen, v in distinct:
+            if r is seen or np.array_equal(r, seen):
+                out.append(v)
+                break
+        else:
+            distinct.append((r, frame_vertices(body, r)))
+            out.append(distinct[-1][1])
+    return jnp.stack(out)
 
 
 def train_actors(motions, body: MotionBody, model_config: M.ActorConfig, keys, *,
@@ -301,6 +347,7 @@ def train_actors(motions, body: MotionBody, model_config: M.ActorConfig, keys, *
     opt_state = jax.device_put(jax.vmap(tx.init)(params), replicated)
     k_train = jnp.stack([k for _, k in splits])
     w = jnp.asarray(w)
+    targets = stacked_targets(body, rows)
     history: dict[str, list] = {}
     steps = range(config.steps)
     if progress:
@@ -311,7 +358,7 @@ def train_actors(motions, body: MotionBody, model_config: M.ActorConfig, keys, *
     for i in steps:
         step_keys = jax.vmap(lambda k, i=i: jax.random.fold_in(k, i))(k_train)
         params, opt_state, terms = train_step(
-            params, opt_state, rest, motions, rows, body, step_keys, w,
+            params, opt_state, rest, motions, rows, body, step_keys, w, targets,
             graphdef=graphdef, tx=tx, config=config, num_classes=model_config.num_classes,
         )  # fmt: skip
         for k, v in terms.items():
