@@ -8,8 +8,9 @@ against it before anything is merged.
 
 Used by :mod:`actionkit.actor`. The file itself is read by
 :func:`actionkit._io.load_npz_with_header`, which every reader of the kit's model files
-shares; the predictor and the regressor still check their arrays against their own
-module builders (moving them onto :func:`module_from_arrays` is open).
+shares; the regressor, the predictor and its classifiers parse their own headers and
+configs, and share :func:`state_arrays` and :func:`merge_checked` with this module (each
+with its own dtype rule and messages).
 """
 
 from __future__ import annotations
@@ -30,12 +31,44 @@ def _flat_key(path) -> str:
     return "state/" + "/".join(str(p) for p in path)
 
 
+def state_arrays(module: nnx.Module) -> dict[str, np.ndarray]:
+    """The module's state as a flat dict of arrays keyed ``state/<path>``."""
+    return {_flat_key(path): np.asarray(var.get_value())
+            for path, var in nnx.to_flat_state(nnx.state(module))}  # fmt: skip
+
+
+def merge_checked(graphdef, abstract, arrays: Mapping, check: Callable, *, where: str,
+                  error: type[ValueError], missing: str = "missing",
+                  ignore: tuple[str, ...] = ("header",)):  # fmt: skip
+    """The module of ``graphdef`` with its state read from ``arrays`` (what
+    :func:`state_arrays` gives), laid out as the abstract state ``abstract``.
+
+    Every key of the layout must be present (else ``error("{where}: {key}: {missing}")``);
+    ``check(key, array, want)`` vets each array against the abstract value ``want`` (and
+    raises ``error`` naming ``where`` and the key); keys outside the layout other than
+    ``ignore`` are refused. Arrays are cast to the layout's dtypes before merging.
+    """
+    flat, expected = [], set()
+    for path, var in nnx.to_flat_state(abstract):
+        key = _flat_key(path)
+        expected.add(key)
+        want = var.get_value()
+        if key not in arrays:
+            raise error(f"{where}: {key}: {missing}")
+        a = np.asarray(arrays[key])
+        check(key, a, want)
+        flat.append((path, var.replace(jnp.asarray(a, want.dtype))))
+    extra = sorted(k for k in arrays if k not in ignore and k not in expected)
+    if extra:
+        raise error(f"{where}: unexpected keys {extra[:5]}")
+    return nnx.merge(graphdef, nnx.from_flat_state(flat))
+
+
 def module_to_arrays(module: nnx.Module, *, format: str, config: Mapping,
                      info: Mapping | None = None) -> dict:  # fmt: skip
     """A flat dict of arrays plus a JSON-able ``"header"`` (format, config, info)."""
     out = {"header": {"format": format, "config": dict(config), "info": dict(info or {})}}
-    for path, var in nnx.to_flat_state(nnx.state(module)):
-        out[_flat_key(path)] = np.asarray(var.get_value())
+    out.update(state_arrays(module))
     return out
 
 
@@ -59,14 +92,8 @@ def module_from_arrays(arrays: Mapping, *, format: str, build: Callable[[dict], 
         graphdef, abstract = nnx.split(nnx.eval_shape(lambda: build(dict(config))))
     except (KeyError, TypeError, ValueError) as err:
         raise error(f"{where}: header config: malformed ({err})") from None
-    flat, expected = [], set()
-    for path, var in nnx.to_flat_state(abstract):
-        key = _flat_key(path)
-        expected.add(key)
-        want = var.get_value()
-        if key not in arrays:
-            raise error(f"{where}: {key}: missing")
-        a = np.asarray(arrays[key])
+
+    def check(key, a, want):
         kind_ok = a.dtype.kind in ("fi" if jnp.issubdtype(want.dtype, jnp.floating) else "iub")
         if a.shape != tuple(want.shape) or not kind_ok or (
                 a.dtype.kind == "f" and not np.isfinite(a).all()):  # fmt: skip
@@ -74,11 +101,9 @@ def module_from_arrays(arrays: Mapping, *, format: str, build: Callable[[dict], 
                 f"{where}: {key}: expected finite {want.dtype} {list(want.shape)}, "
                 f"got {a.dtype} {list(a.shape)}"
             )
-        flat.append((path, var.replace(jnp.asarray(a, want.dtype))))
-    extra = sorted(k for k in arrays if k != "header" and k not in expected)
-    if extra:
-        raise error(f"{where}: unexpected keys {extra[:5]}")
-    return nnx.merge(graphdef, nnx.from_flat_state(flat)), dict(header)
+
+    module = merge_checked(graphdef, abstract, arrays, check, where=where, error=error)
+    return module, dict(header)
 
 
 def save_module(path, module: nnx.Module, *, format: str, config: Mapping,

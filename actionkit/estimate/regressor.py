@@ -65,6 +65,7 @@ from ..body.rotations import (
     rotation_6d_to_matrix,
 )
 from ..body.skeleton import NUM_JOINTS
+from ..nnx_files import merge_checked, state_arrays
 
 NUM_BETAS = 10
 POSE_6D = 6 * NUM_JOINTS  # 144
@@ -507,18 +508,13 @@ class RegressorFormatError(ValueError):
     """A file or cache entry is not a regressor, or has a missing key or a wrong shape."""
 
 
-def _flat_key(path) -> str:
-    return "state/" + "/".join(str(p) for p in path)
-
-
 def regressor_to_arrays(regressor: Regressor, info: Mapping | None = None) -> dict:
     """A flat dict of arrays (``"state/encoder/layers/0/kernel"``, ...) plus a JSON-able
     ``"header"`` (format, config, ``info``): what :func:`save_regressor` writes and the
     cache stores."""
     out = {"header": {"format": FORMAT, "config": regressor.config.to_json(),
                       "info": dict(info or {})}}  # fmt: skip
-    for path, var in nnx.to_flat_state(nnx.state(regressor)):
-        out[_flat_key(path)] = np.asarray(var.get_value())
+    out.update(state_arrays(regressor))
     return out
 
 
@@ -540,14 +536,8 @@ def regressor_from_arrays(arrays: Mapping, where: str = "regressor") -> Regresso
     # the layout from abstract shapes: nothing is initialised
     shapes = nnx.eval_shape(lambda: Regressor(config, rngs=nnx.Rngs(0)))
     graphdef, abstract = nnx.split(shapes)
-    flat, expected = [], set()
-    for path, var in nnx.to_flat_state(abstract):
-        key = _flat_key(path)
-        expected.add(key)
-        want = var.get_value()
-        if key not in arrays:
-            raise RegressorFormatError(f"{where}: {key}: missing")
-        a = np.asarray(arrays[key])
+
+    def check(key, a, want):
         if a.shape != tuple(want.shape):
             raise RegressorFormatError(f"{where}: {key}: expected shape {list(want.shape)}, "
                                        f"got {list(a.shape)}")  # fmt: skip
@@ -555,11 +545,9 @@ def regressor_from_arrays(arrays: Mapping, where: str = "regressor") -> Regresso
             raise RegressorFormatError(f"{where}: {key}: expected floats, got {a.dtype}")
         if not np.isfinite(a).all():
             raise RegressorFormatError(f"{where}: {key}: expected finite values")
-        flat.append((path, var.replace(jnp.asarray(a, want.dtype))))
-    extra = sorted(k for k in arrays if k != "header" and k not in expected)
-    if extra:
-        raise RegressorFormatError(f"{where}: unexpected keys {extra[:5]}")
-    return nnx.merge(graphdef, nnx.from_flat_state(flat))
+
+    return merge_checked(graphdef, abstract, arrays, check, where=where,
+                         error=RegressorFormatError)  # fmt: skip
 
 
 def save_regressor(regressor: Regressor, path, info: Mapping | None = None) -> Path:

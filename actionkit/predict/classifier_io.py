@@ -13,11 +13,10 @@ import hashlib
 from collections.abc import Mapping
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 from flax import nnx
 
-from ..estimate.regressor import _flat_key
+from ..nnx_files import merge_checked, state_arrays
 from .classifiers import (
     ClassifierConfig,
     Recogniser,
@@ -35,8 +34,7 @@ def to_arrays(module: Recogniser | SkeletonClassifier) -> dict[str, np.ndarray]:
     """The module's state as a flat dict of arrays keyed by state path
     (``"state/encoder/embed/kernel"``, ...); rebuild with :func:`recogniser_from_arrays` /
     :func:`skeleton_from_arrays` and the same config and class count."""
-    return {_flat_key(path): np.asarray(var.get_value())
-            for path, var in nnx.to_flat_state(nnx.state(module))}  # fmt: skip
+    return state_arrays(module)
 
 
 def _from_arrays(cls, arrays: Mapping, config, num_classes, where: str):
@@ -45,25 +43,17 @@ def _from_arrays(cls, arrays: Mapping, config, num_classes, where: str):
     # the layout from abstract shapes: nothing is initialised
     shapes = nnx.eval_shape(lambda: cls(config, num_classes, rngs=nnx.Rngs(0)))
     graphdef, abstract = nnx.split(shapes)
-    flat, expected = [], set()
-    for path, var in nnx.to_flat_state(abstract):
-        key = _flat_key(path)
-        expected.add(key)
-        want = var.get_value()
-        if key not in arrays:
-            raise ValueError(f"{where}: {key}: missing (config or num_classes not the "
-                             f"model's?)")  # fmt: skip
-        a = np.asarray(arrays[key])
+
+    def check(key, a, want):
         if a.shape != tuple(want.shape):
             raise ValueError(f"{where}: {key}: expected shape {list(want.shape)}, "
                              f"got {list(a.shape)}")  # fmt: skip
         if a.dtype.kind != "f" or not np.isfinite(a).all():
             raise ValueError(f"{where}: {key}: expected finite floats, got {a.dtype}")
-        flat.append((path, var.replace(jnp.asarray(a, want.dtype))))
-    extra = sorted(k for k in arrays if k not in expected)
-    if extra:
-        raise ValueError(f"{where}: unexpected keys {extra[:5]}")
-    return nnx.merge(graphdef, nnx.from_flat_state(flat))
+
+    return merge_checked(graphdef, abstract, arrays, check, where=where, error=ValueError,
+                         missing="missing (config or num_classes not the model's?)",
+                         ignore=())  # fmt: skip
 
 
 def recogniser_from_arrays(arrays: Mapping, config: ClassifierConfig | str, num_classes: int,

@@ -49,6 +49,7 @@ from flax import nnx
 
 from ..body.rotations import axis_angle_to_matrix
 from ..estimate.train import JointBasis, body_joints
+from ..nnx_files import merge_checked, state_arrays
 from . import model as M
 from .data import OBSERVED, Windows
 
@@ -670,10 +671,6 @@ def predict(
 # --- files --------------------------------------------------------------------------------
 
 
-def _flat_key(path) -> str:
-    return "state/" + "/".join(str(p) for p in path)
-
-
 def config_to_json(config: M.PredictorConfig) -> dict:
     return dataclasses.asdict(config)
 
@@ -687,8 +684,7 @@ def predictor_to_arrays(model: M.Predictor, info: Mapping | None = None) -> dict
             "info": dict(info or {}),
         }
     }
-    for path, var in nnx.to_flat_state(nnx.state(model)):
-        out[_flat_key(path)] = np.asarray(var.get_value())
+    out.update(state_arrays(model))
     return out
 
 
@@ -706,24 +702,16 @@ def predictor_from_arrays(arrays: Mapping, where: str = "predictor") -> M.Predic
     except (KeyError, TypeError, ValueError) as err:
         raise PredictorFormatError(f"{where}: header config: malformed ({err})") from None
     graphdef, abstract = nnx.split(nnx.eval_shape(lambda: M.Predictor(config, rngs=nnx.Rngs(0))))
-    flat, expected = [], set()
-    for path, var in nnx.to_flat_state(abstract):
-        key = _flat_key(path)
-        expected.add(key)
-        want = var.get_value()
-        if key not in arrays:
-            raise PredictorFormatError(f"{where}: {key}: missing")
-        a = np.asarray(arrays[key])
+
+    def check(key, a, want):
         if a.shape != tuple(want.shape) or a.dtype.kind not in "fi" or not np.isfinite(a).all():
             raise PredictorFormatError(
                 f"{where}: {key}: expected finite {list(want.shape)} "
                 f"numbers, got {a.dtype} {list(a.shape)}"
             )
-        flat.append((path, var.replace(jnp.asarray(a, want.dtype))))
-    extra = sorted(k for k in arrays if k != "header" and k not in expected)
-    if extra:
-        raise PredictorFormatError(f"{where}: unexpected keys {extra[:5]}")
-    return nnx.merge(graphdef, nnx.from_flat_state(flat))
+
+    return merge_checked(graphdef, abstract, arrays, check, where=where,
+                         error=PredictorFormatError)  # fmt: skip
 
 
 def save_predictor(model: M.Predictor, path, info: Mapping | None = None) -> Path:
