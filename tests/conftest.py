@@ -1,6 +1,9 @@
 """Shared test set-up: small random models, strict JAX settings."""
 
+import dataclasses
+
 import jax
+import numpy as np
 import pytest
 from hypothesis import settings
 
@@ -19,3 +22,18 @@ def toy_model():
     from actionkit.body.toy_model import random_model
 
     return random_model(jax.random.key(0), num_vertices=300, num_betas=10)
+
+
+@pytest.fixture
+def stand_in_2d(monkeypatch):
+    """CMU clips with stand-in 2D (the routing, not the observation model: no 20 s wait)."""
+    observe = pytest.importorskip("actionkit.motion.observe")
+    from actionkit.motion.cmu import load_cmu_clips
+
+    def observed(model=None):
+        return [dataclasses.replace(c, camera=np.ones((c.num_frames, 3), np.float32),
+                                    keypoints2d=np.zeros((c.num_frames, 24, 2), np.float32),
+                                    visibility=np.ones((c.num_frames, 24), bool))
+                for c in load_cmu_clips()]  # fmt: skip
+
+    monkeypatch.setattr(observe, "observed_cmu_clips", observed)

@@ -349,19 +349,9 @@ def test_synthetic_only_estimates_route_every_clip_out_of_fold(monkeypatch):
         train.estimates("humanact12")
 
 
-def test_synthetic_only_cmu_estimates_use_the_regressor_of_every_subject(monkeypatch):
-    observe = pytest.importorskip("actionkit.motion.observe")
+def test_synthetic_only_cmu_estimates_use_the_regressor_of_every_subject(stand_in_2d,
+                                                                          monkeypatch):  # fmt: skip
     from actionkit.memory.sources import dataset_clips
-    from actionkit.motion.cmu import load_cmu_clips
-
-    # the routing, not the observation model (tested with it): stand-in 2D, no 20 s wait
-    def observed(model=None):
-        return [dataclasses.replace(c, camera=np.ones((c.num_frames, 3), np.float32),
-                                    keypoints2d=np.zeros((c.num_frames, 24, 2), np.float32),
-                                    visibility=np.ones((c.num_frames, 24), bool))
-                for c in load_cmu_clips()]  # fmt: skip
-
-    monkeypatch.setattr(observe, "observed_cmu_clips", observed)
     monkeypatch.setattr(train, "cached_regressor",
                         lambda name, subjects, config, **kw: tuple(sorted(subjects)))  # fmt: skip
     seen = []

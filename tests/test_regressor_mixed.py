@@ -3,8 +3,6 @@ trains on, and the out-of-fold routing of both datasets' estimates."""
 
 from __future__ import annotations
 
-import dataclasses
-
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -17,21 +15,6 @@ from actionkit.estimate.mixed import MixConfig
 from actionkit.motion.splits import SplitPlan
 
 CONFIG = reg.PRESETS["test"]
-
-
-@pytest.fixture
-def stand_in_2d(monkeypatch):
-    """CMU clips with stand-in 2D (the routing, not the observation model: no 20 s wait)."""
-    observe = pytest.importorskip("actionkit.motion.observe")
-    from actionkit.motion.cmu import load_cmu_clips
-
-    def observed(model=None):
-        return [dataclasses.replace(c, camera=np.ones((c.num_frames, 3), np.float32),
-                                    keypoints2d=np.zeros((c.num_frames, 24, 2), np.float32),
-                                    visibility=np.ones((c.num_frames, 24), bool))
-                for c in load_cmu_clips()]  # fmt: skip
-
-    monkeypatch.setattr(observe, "observed_cmu_clips", observed)
 
 
 def _plans():
