@@ -159,6 +159,30 @@ def test_forward_kinematics_on_a_chain():
         forward_kinematics(rots, rest, (-1, 0, 2))
 
 
+@pytest.mark.parametrize("parents", [SMPL_PARENTS, (-1, 0, 1, 0, 3, 1, 2, 5, 4, 0)])
+def test_frame_minor_chain_is_forward_kinematics(parents):
+    """The training loops' chain (frame-minor, a tree level at a time) gives the teaching
+    loop's rotations and positions, on SMPL's tree and on one whose levels are not
+    contiguous runs of joint numbers."""
+    from actionkit.body.kinematics import chain_minor
+
+    n = len(parents)
+    rng = np.random.default_rng(7)
+    rots = jnp.asarray(Rotation.from_rotvec(rng.normal(size=(5 * n, 3))).as_matrix(),
+                       jnp.float32).reshape(5, n, 3, 3)  # fmt: skip
+    rest = jnp.asarray(rng.normal(size=(n, 3)), jnp.float32)
+    world = forward_kinematics(rots, rest, parents)  # [5, J, 4, 4]
+    offsets = rest - rest[np.array([max(p, 0) for p in parents])] * np.array(
+        [[p >= 0] for p in parents], np.float32)  # fmt: skip
+    minor = jnp.moveaxis(rots.reshape(5, n, 9), 0, -1)  # [J, 9, F]
+    g, pos = chain_minor([minor[:, i] for i in range(9)], [offsets[:, c, None] for c in range(3)],
+                         parents)  # fmt: skip
+    assert_close(jnp.moveaxis(jnp.stack(g, -1), 1, 0).reshape(5, n, 3, 3), world[..., :3, :3],
+                 scale=1.0)  # fmt: skip
+    assert_close(jnp.moveaxis(jnp.stack(pos, -1), 1, 0), world[..., :3, 3],
+                 scale=float(jnp.abs(world[..., :3, 3]).max()))  # fmt: skip
+
+
 @pytest.mark.parametrize(
     "kwargs, exc, message",
     [

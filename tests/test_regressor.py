@@ -198,6 +198,14 @@ def test_body_joints_match_the_smpl_forward_pass(body):
     rotations = axis_angle_to_matrix(pose.reshape(5, 24, 3))
     got = jax.jit(train.body_joints)(train.joint_basis(body), rotations, betas)
     assert_close(got, want, scale=2.0, ulps=64)
+    # from axis-angle directly (Rodrigues per entry), value and gradient
+    from_pose = jax.jit(train.pose_joints)(train.joint_basis(body), pose, betas)
+    assert_close(from_pose, want, scale=2.0, ulps=64)
+    pose = pose.at[0, 3:6].set(0.0)  # a joint at the identity: Rodrigues' small-angle branch
+    grads = [jax.grad(lambda p, f=f: jnp.sum(jnp.sin(3.0 * f(p))))(pose) for f in (
+        lambda p: train.pose_joints(train.joint_basis(body), p, betas),
+        lambda p: smpl_forward(body, p, betas).joints)]  # fmt: skip
+    assert_close(grads[0], grads[1], scale=float(jnp.abs(grads[1]).max()), ulps=512)
 
 
 def test_config_checks_and_presets():

@@ -18,8 +18,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..body.rotations import rotation_6d_to_matrix
-from ..body.smpl import linear_blend_skinning, pose_blend, pose_features
+from ..body.kinematics import chain_minor
 
 NUM_VERTICES = 128  # the L_V subset
 
@@ -76,14 +75,10 @@ PARENTS: tuple[int, ...] = (-1, 0, 0, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 9, 9, 12, 13
                             18, 19, 20, 21)  # fmt: skip
 
 
-def _rotations(x):
-    return rotation_6d_to_matrix(x[..., :24, :])  # [..., 24, 3, 3]
-
-
-def _matmul3(a, b):
-    # a 3x3 product as a broadcast sum: XLA fuses it, where batched [.., 3, 3] dots on a
-    # CPU run one tiny GEMM each (4x slower here, and the loss calls this 23 times a frame)
-    return jnp.sum(a[..., :, :, None] * b[..., None, :, :], axis=-2)
+# Forward kinematics and skinning run "frame-minor" (see actionkit.body.kinematics):
+# every quantity is a [joints or vertices, frames] array per component, a list of 9 for a
+# rotation and 3 for a point. The [..., 24, 3, 3] form spent most of the step in tiny
+# 3 x 3 products, small-axis reductions and gathers (profiled in bench_actor.py).
 
 
 def _lift(a, like):
@@ -91,39 +86,80 @@ def _lift(a, like):
     return jnp.reshape(a, (1,) * (like.ndim - a.ndim) + a.shape)
 
 
-def chain(rotations, rest_joints):
-    """Forward kinematics as :func:`~actionkit.body.kinematics.forward_kinematics`, kept in
-    rotation + translation form: ``[..., 24, 3, 3]``, ``[24, 3]`` -> global rotations
-    ``[..., 24, 3, 3]`` and joint positions ``[..., 24, 3]``."""
+def _frames_last(x):
+    """``[..., 25, 6] -> [25, 6, F]`` with ``F`` the flattened leading axes."""
+    return jnp.moveaxis(x.reshape((-1,) + x.shape[-2:]), 0, -1)
+
+
+def _local_rotations(xm) -> list:
+    """6D rows ``xm [25, 6, F]`` -> the 24 local rotations as 9 arrays ``[24, F]`` (entry
+    ``3 a + b`` is row ``a``, column ``b``), by the Gram-Schmidt of
+    :func:`~actionkit.body.rotations.rotation_6d_to_matrix`."""
+    a1 = [xm[:24, i] for i in range(3)]
+    a2 = [xm[:24, 3 + i] for i in range(3)]
+
+    def cross(u, v):
+        return [u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]]
+
+    def unit(u):
+        inv = jax.lax.rsqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2])
+        return [c * inv for c in u]
+
+    b1 = unit(a1)
+    b3 = unit(cross(b1, a2))
+    return b1 + cross(b3, b1) + b3
+
+
+def _chain(rot: list, rest_joints) -> tuple[list, list]:
+    """Forward kinematics over :data:`PARENTS` (:func:`~actionkit.body.kinematics.
+    chain_minor`): local rotations (9 arrays ``[24, F]``) and the rest joints ``[24, 3]``
+    -> global rotations (9 arrays ``[24, F]``) and joint positions (3 arrays ``[24, F]``)."""
     parent = np.array([max(p, 0) for p in PARENTS])
     is_child = np.array([[p >= 0] for p in PARENTS], np.float32)
     offsets = rest_joints - rest_joints[parent] * is_child  # [24, 3]; the root's is absolute
-    rot = [rotations[..., 0, :, :]]
-    pos = [jnp.broadcast_to(offsets[0], rotations.shape[:-3] + (3,))]
-    for j in range(1, len(PARENTS)):
-        p = PARENTS[j]
-        rot.append(_matmul3(rot[p], rotations[..., j, :, :]))
-        pos.append(pos[p] + jnp.sum(rot[p] * _lift(offsets[j], rot[p]), axis=-1))
-    return jnp.stack(rot, axis=-3), jnp.stack(pos, axis=-2)
+    return chain_minor(rot, [offsets[:, a, None] for a in range(3)], PARENTS)
+
+
+def _skin(body: MotionBody, rot: list, g_rot: list, g_pos: list) -> list:
+    """The subset's vertices about the root, 3 arrays ``[N, F]``: pose blend shapes from
+    the local rotations, then linear blend skinning with the global transforms."""
+    rest = body.rest_joints
+    n_vert, frames = body.vertices.shape[0], rot[0].shape[-1]
+    # A_j = [R_j | t_j - R_j J_j] maps a rest vertex to its place under joint j; its 12
+    # entries per joint, blended by the skinning weights in one matmul
+    trans = [g_pos[a] - g_rot[3 * a] * rest[:, 0:1] - g_rot[3 * a + 1] * rest[:, 1:2]
+             - g_rot[3 * a + 2] * rest[:, 2:3] for a in range(3)]  # fmt: skip
+    a_rows = [g_rot[3 * a + b] if b < 3 else trans[a] for a in range(3) for b in range(4)]
+    blended = body.weights @ jnp.stack(a_rows, axis=1).reshape(len(PARENTS), 12 * frames)
+    t = blended.reshape(n_vert, 12, frames)
+    # pose features R_j - I of joints 1..23, in posedirs' order (joint-major, row-major)
+    eye = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
+    feats = jnp.stack([rot[k][1:] - eye[k] for k in range(9)], axis=1)  # [23, 9, F]
+    posedirs = body.posedirs.reshape(n_vert * 3, -1)
+    blend = (posedirs @ feats.reshape(-1, frames)).reshape(n_vert, 3, frames)
+    p = [body.vertices[:, a, None] + blend[:, a] for a in range(3)]
+    return [t[:, 4 * a] * p[0] + t[:, 4 * a + 1] * p[1] + t[:, 4 * a + 2] * p[2] + t[:, 4 * a + 3]
+            for a in range(3)]  # fmt: skip
+
+
+def _frames_first(parts: list, lead: tuple):
+    """3 arrays ``[M, F]`` -> ``[*lead, M, 3]``."""
+    out = jnp.moveaxis(jnp.stack(parts, axis=-1), 1, 0)  # [F, M, 3]
+    return out.reshape(lead + out.shape[1:])
 
 
 def to_joints(body: MotionBody, x) -> jax.Array:
     """``x [..., 25, 6]`` -> joints ``[..., 24, 3]`` (β = 0, root translation added)."""
-    _, pos = chain(_rotations(x), body.rest_joints)
-    return pos + x[..., 24, None, :3]
+    _, pos = _chain(_local_rotations(_frames_last(x)), body.rest_joints)
+    return _frames_first(pos, x.shape[:-2]) + x[..., 24, None, :3]
 
 
 def to_vertices(body: MotionBody, x, translate: bool = True) -> jax.Array:
     """``x [..., 25, 6]`` -> the subset's vertices ``[..., N, 3]`` (β = 0, with the pose
     blend shapes; the root translation added unless ``translate=False``)."""
-    rot = _rotations(x)
-    g_rot, g_pos = chain(rot, body.rest_joints)
-    # A_j = [R_j | t_j - R_j J_j]: maps a rest vertex to its place under joint j
-    trans = g_pos - jnp.sum(g_rot * _lift(body.rest_joints[:, None, :], g_rot), axis=-1)
-    transforms = jnp.concatenate([g_rot, trans[..., None]], axis=-1)  # [..., 24, 3, 4]
-    blend = pose_blend(body.posedirs, pose_features(rot))
-    posed = _lift(body.vertices, blend) + blend
-    skinned = linear_blend_skinning(body.weights, transforms, posed)
+    rot = _local_rotations(_frames_last(x))
+    g_rot, g_pos = _chain(rot, body.rest_joints)
+    skinned = _frames_first(_skin(body, rot, g_rot, g_pos), x.shape[:-2])
     return skinned + x[..., 24, None, :3] if translate else skinned
 
 
@@ -151,4 +187,8 @@ def turned(body: MotionBody, vertices, turn) -> jax.Array:
     ``turn [B, 3, 3]`` (:func:`actionkit.actor.data.heading_turn`): turning the root turns
     every vertex about the root's rest position, which :func:`to_vertices` keeps fixed."""
     pivot = _lift(body.rest_joints[0], vertices)
-    return jnp.einsum("bij,btnj->btni", turn, vertices - pivot) + pivot
+    v = vertices - pivot
+    t = turn[:, None, None]  # [B, 1, 1, 3, 3]
+    # written out: as an einsum, XLA on a CPU ran it as a slow 3-wide dot
+    return jnp.stack([t[..., a, 0] * v[..., 0] + t[..., a, 1] * v[..., 1]
+                      + t[..., a, 2] * v[..., 2] for a in range(3)], axis=-1) + pivot  # fmt: skip

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+import jax
 import jax.numpy as jnp
 
 from .skeleton import validate_parents
@@ -60,3 +61,73 @@ def forward_kinematics(rotations, rest_joints, parents: Sequence[int]):
     for j in range(1, len(parents)):
         world.append(world[parents[j]] @ local[..., j, :, :])
     return jnp.stack(world, axis=-3)
+
+
+# --- the same chain, fast, for training loops --------------------------------------------
+#
+# The loops above multiply [..., 4, 4] matrices one joint at a time. Inside a training
+# step on a CPU that is thousands of tiny products and small-axis reductions, which XLA
+# runs far below the arithmetic's speed (it was most of ACTOR's step). Below, every
+# quantity is "frame-minor": one array [joints, frames] per matrix entry, so each product
+# is element-wise over frames, and joints go a tree level at a time.
+
+
+def tree_levels(parents: Sequence[int]) -> list[tuple[list[int], list[int]]]:
+    """``(joints, parent positions)`` per depth >= 1: the joints at that depth, and where
+    each one's parent sits among the joints of the depth before."""
+    depth = [0] * len(parents)
+    for j in range(1, len(parents)):
+        depth[j] = depth[parents[j]] + 1
+    by_depth = [[j for j in range(len(parents)) if depth[j] == d] for d in range(max(depth) + 1)]
+    return [(joints, [by_depth[d - 1].index(parents[j]) for j in joints])
+            for d, joints in enumerate(by_depth) if d]  # fmt: skip
+
+
+def take_rows(a, rows: Sequence[int]):
+    """``a[rows]`` along axis 0, as slices of the contiguous runs in ``rows`` (static)."""
+    parts, s = [], 0
+    while s < len(rows):
+        e = s + 1
+        while e < len(rows) and rows[e] == rows[e - 1] + 1:
+            e += 1
+        parts.append(a[rows[s] : rows[e - 1] + 1])
+        s = e
+    return parts[0] if len(parts) == 1 else jnp.concatenate(parts)
+
+
+def chain_minor(rotations: list, offsets: list, parents: Sequence[int]) -> tuple[list, list]:
+    """Global rotations and joint positions, frame-minor.
+
+    Args:
+      rotations: 9 arrays ``[J, F]``, the local rotations (entry ``3 a + b`` is row ``a``,
+        column ``b``).
+      offsets: 3 arrays ``[J, F]`` or ``[J, 1]``: ``J_j - J_parent(j)``, the root's absolute.
+      parents: as :func:`forward_kinematics` (static).
+    Returns:
+      ``(rotations, positions)``: 9 and 3 arrays ``[J, F]``, as ``G[..., :3, :3]`` and
+      ``G[..., :3, 3]`` of :func:`forward_kinematics`.
+    """
+    levels = tree_levels(parents)
+    order = [0] + [j for joints, _ in levels for j in joints]
+    if order == list(range(len(parents))):
+        # levels are consecutive runs (SMPL's numbering): one split per entry, whose
+        # gradient is one concatenate (per-level slices' would be a pad and add each)
+        sizes = [1] + [len(joints) for joints, _ in levels]
+        split = lambda a: jax.lax.split(a, sizes)  # noqa: E731
+    else:
+        split = lambda a: [take_rows(a, [0])] + [take_rows(a, j) for j, _ in levels]  # noqa: E731
+    rot_at = list(zip(*[split(r) for r in rotations]))  # [level][entry]
+    off_at = list(zip(*[split(o) for o in offsets]))
+    g_rot = [list(rot_at[0])]
+    g_pos = [[jnp.broadcast_to(o, (1,) + rotations[0].shape[1:]) for o in off_at[0]]]
+    for (joints, up), r, o in zip(levels, rot_at[1:], off_at[1:]):
+        g = [take_rows(c, up) for c in g_rot[-1]]
+        p = [take_rows(c, up) for c in g_pos[-1]]
+        g_rot.append([g[3 * a] * r[c] + g[3 * a + 1] * r[3 + c] + g[3 * a + 2] * r[6 + c]
+                      for a in range(3) for c in range(3)])  # fmt: skip
+        g_pos.append([p[a] + g[3 * a] * o[0] + g[3 * a + 1] * o[1] + g[3 * a + 2] * o[2]
+                      for a in range(3)])  # fmt: skip
+    back = [order.index(j) for j in range(len(parents))]  # level order -> joint order
+    joined = [jnp.concatenate([lv[i] for lv in g_rot]) for i in range(9)]
+    positions = [jnp.concatenate([lv[a] for lv in g_pos]) for a in range(3)]
+    return [take_rows(c, back) for c in joined], [take_rows(c, back) for c in positions]

@@ -48,6 +48,7 @@ import numpy as np
 import optax
 from flax import nnx
 
+from ..body.kinematics import chain_minor
 from ..body.rotations import axis_angle_to_matrix
 from ..body.skeleton import NUM_JOINTS
 from . import regressor as reg
@@ -87,32 +88,54 @@ def joint_basis(model) -> JointBasis:
                       tuple(model.parents))  # fmt: skip
 
 
-def _rotate(a, b):
-    """``a @ b`` for ``[..., 3, 3]`` (and ``[..., 3, 3] @ [..., 3, 1]``) as a broadcast
-    product and a sum: XLA on CPU runs millions of tiny batched ``dot`` s ~10x slower."""
-    return jnp.sum(a[..., :, :, None] * b[..., None, :, :], axis=-2)
-
-
 def body_joints(basis: JointBasis, rotations, betas):
     """Posed joints of a body at the origin (no ``transl``), as ``smpl_forward(...).joints``.
 
     ``rotations [..., 24, 3, 3]``, ``betas [..., 10]`` -> ``[..., 24, 3]``.
 
-    The chain of :func:`~actionkit.body.kinematics.forward_kinematics`, positions only:
-    ``R^G_j = R^G_p R_j`` and ``J'_j = J'_p + R^G_p (J_j - J_p)`` for parent ``p``
-    (``tests/test_regressor.py`` checks it against that function).
+    The chain of :func:`~actionkit.body.kinematics.forward_kinematics`, positions only,
+    frame-minor (:func:`~actionkit.body.kinematics.chain_minor`: element-wise over frames,
+    a tree level at a time); ``tests/test_regressor.py`` checks it against that function.
     """
-    lead = betas.shape[:-1]
-    # rest[..., j, c] = template[j, c] + sum_s betas[..., s] * dirs[j, c, s]
-    rest = jnp.broadcast_to(basis.template, lead + basis.template.shape)
-    rest = rest + jnp.einsum("...s,jcs->...jc", betas, basis.dirs)  # [..., 24, 3]
-    glob, posed = [rotations[..., 0, :, :]], [rest[..., 0, :]]
-    for j in range(1, len(basis.parents)):
-        p = basis.parents[j]
-        offset = (rest[..., j, :] - rest[..., p, :])[..., None]  # [..., 3, 1]
-        posed.append(posed[p] + _rotate(glob[p], offset)[..., 0])
-        glob.append(_rotate(glob[p], rotations[..., j, :, :]))
-    return jnp.stack(posed, axis=-2)
+    lead = jnp.broadcast_shapes(rotations.shape[:-3], betas.shape[:-1])
+    rotations = jnp.broadcast_to(rotations, lead + rotations.shape[-3:])
+    rot = jnp.moveaxis(rotations.reshape((-1, len(basis.parents), 9)), 0, -1)  # [J, 9, F]
+    return _posed(basis, [rot[:, i] for i in range(9)], betas, lead)
+
+
+def pose_joints(basis: JointBasis, pose, betas):
+    """:func:`body_joints` of axis-angle poses ``pose [..., 72]`` (``betas [..., 10]``):
+    Rodrigues' formula of :func:`~actionkit.body.rotations.axis_angle_to_matrix`, written
+    out per matrix entry over frames, so a loss's gradient never visits ``[..., 3, 3]``."""
+    from ..body.rotations import _sinc_and_half_cosc
+
+    lead = jnp.broadcast_shapes(pose.shape[:-1], betas.shape[:-1])
+    pose = jnp.broadcast_to(pose, lead + pose.shape[-1:])
+    w = jnp.moveaxis(pose.reshape((-1, len(basis.parents), 3)), 0, -1)  # [J, 3, F]
+    x, y, z = w[:, 0], w[:, 1], w[:, 2]
+    t2 = x * x + y * y + z * z
+    a, b = _sinc_and_half_cosc(t2)
+    # R = I + a K + b K², K = skew(w), K² = w wᵀ - |w|² I
+    rot = [1.0 + b * (x * x - t2), b * x * y - a * z, b * x * z + a * y,
+           b * x * y + a * z, 1.0 + b * (y * y - t2), b * y * z - a * x,
+           b * x * z - a * y, b * y * z + a * x, 1.0 + b * (z * z - t2)]  # fmt: skip
+    return _posed(basis, rot, betas, lead)
+
+
+def _posed(basis: JointBasis, rot: list, betas, lead: tuple):
+    """Joints ``[*lead, J, 3]`` from local rotations (9 arrays ``[J, F]``) and betas."""
+    n_joints = len(basis.parents)
+    betas = jnp.broadcast_to(betas, lead + betas.shape[-1:])
+    # rest[j, c, f] = template[j, c] + sum_s betas[f, s] * dirs[j, c, s]
+    flat_betas = betas.reshape(-1, betas.shape[-1])  # [F, S]
+    rest = basis.dirs.reshape(n_joints * 3, -1) @ flat_betas.T  # [J * 3, F]
+    rest = rest.reshape(n_joints, 3, -1) + basis.template[:, :, None]
+    parent = np.array([max(p, 0) for p in basis.parents])
+    is_child = np.array([[p >= 0] for p in basis.parents], np.float32)
+    offsets = [rest[:, c] - rest[parent, c] * is_child for c in range(3)]  # [J, F] each
+    _, pos = chain_minor(rot, offsets, basis.parents)
+    out = jnp.moveaxis(jnp.stack(pos, axis=-1), 1, 0)  # [F, J, 3]
+    return out.reshape(lead + (n_joints, 3))
 
 
 # --- data ----------------------------------------------------------------------------------
