@@ -88,6 +88,31 @@ def test_vertices_match_the_body_model(body):
     np.testing.assert_allclose(about_root + transl[:, None], ours, atol=1e-5 * scale)
 
 
+def test_vertex_loss_gradient_is_the_body_models(body):
+    """L_V's gradient through the frame-minor geometry equals the one through the body
+    model's own forward pass (the subset's vertices of ``smpl_forward``, no translation)."""
+    from actionkit.body.makehuman.build import load_body
+    from actionkit.body.rotations import matrix_to_axis_angle, rotation_6d_to_matrix
+    from actionkit.body.smpl import smpl_forward
+
+    model = load_body()
+    x, _ = _batch(n=2, t=6)
+    target = jnp.asarray(B.to_vertices(body, _batch(n=2, t=6, seed=5)[0], translate=False))
+    idx = np.asarray(body.index)
+
+    def textbook(x):
+        rot = rotation_6d_to_matrix(x[..., :24, :]).reshape(-1, 24, 3, 3)
+        out = smpl_forward(model, matrix_to_axis_angle(rot).reshape(-1, 72))
+        return out.vertices[:, idx].reshape(x.shape[:-2] + (len(idx), 3))
+
+    def loss(vertices):
+        return lambda x: jnp.sum((vertices(x) - target) ** 2)
+
+    ours = jax.grad(loss(lambda x: B.to_vertices(body, x, translate=False)))(x)
+    theirs = jax.grad(loss(textbook))(x)
+    np.testing.assert_allclose(ours, theirs, atol=2e-4 * float(jnp.abs(theirs).max()))
+
+
 def test_face_forward_turns_heading_only():
     rng = np.random.default_rng(4)
     pose = 0.3 * rng.standard_normal((10, 72)).astype(np.float32)
@@ -255,6 +280,19 @@ def test_train_actors_matches_one_model(motions, body, config):
     a = both[1].generate(y, M.lengths_mask(jnp.full((4,), 8), 8), jax.random.key(1))
     b = alone.generate(y, M.lengths_mask(jnp.full((4,), 8), 8), jax.random.key(1))
     np.testing.assert_allclose(a, b, atol=1e-4)
+
+
+def test_a_run_does_not_depend_on_how_it_is_cut_into_calls(motions, body, config):
+    """Steps run in chunks of one compiled scan: 4 steps (one chunk of 4) begin as 2 steps
+    (one chunk of 2) does."""
+    tc = T.TrainConfig(steps=4, batch_size=4, min_frames=10, max_frames=24)
+    key = jax.random.key(21)
+    _, whole = T.train_actor(motions, body, config, key, config=tc)
+    _, half = T.train_actor(motions, body, config, key,
+                            config=T.TrainConfig(steps=2, batch_size=4, min_frames=10,
+                                                 max_frames=24))  # fmt: skip
+    assert T._chunk(4) == 4 and T._chunk(2) == 2 and T._chunk(7) == 7 and T._chunk(60) == 20
+    np.testing.assert_allclose(whole["loss"][:2], half["loss"], rtol=1e-5)
 
 
 def test_loss_weights_scale_the_terms(actor, body):

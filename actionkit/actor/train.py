@@ -28,6 +28,11 @@ and its sums of squares, frame counts and KL are ``psum``-ed, so the loss is nor
 as on one device. Each device draws the reparameterisation noise of its own slice (the
 key folded with its index): on several devices the noise, not its distribution, differs
 from a one-device run.
+
+Speed: :func:`train_actors` runs :func:`train_steps`, a ``lax.scan`` over chunks of up to
+25 steps (the host dispatches once a chunk); ``K`` models share each step, one after
+another on a CPU and vmapped on an accelerator (:func:`over_models`). The geometry is
+:mod:`actionkit.actor.body`'s frame-minor chain. ``benchmarks/bench_actor.py`` times it.
 """
 
 from __future__ import annotations
@@ -194,7 +199,18 @@ def local_step(params, opt_state, x, mask, y, v_true, keys, weights, body, *, gr
         updates, o = tx.update(grads, o, p)
         return optax.apply_updates(p, updates), o, {**terms, "loss": value}
 
-    return jax.vmap(one)(params, opt_state, x, mask, y, v_true, keys, weights)
+    return over_models(one, params, opt_state, x, mask, y, v_true, keys, weights)
+
+
+def over_models(fn, *args):
+    """``fn`` over the leading (model) axis of ``args``: one model after another on a CPU
+    (``lax.map``), all at once elsewhere (``vmap``). On 2 CPU cores the vmapped step of 11
+    models ran at 0.7x the models' one-by-one rate: its L_V working set (11 x 20 crops x
+    100 frames x 128 vertices x 12 floats, 135 MB a pass) leaves the cache, one model's
+    (12 MB) does not; an accelerator has the parallelism a vmap feeds."""
+    if jax.default_backend() == "cpu":
+        return jax.lax.map(lambda a: fn(*a), args)
+    return jax.vmap(fn)(*args)
 
 
 @functools.partial(
@@ -236,6 +252,39 @@ def train_step(params, opt_state, rest, motions: Motions, rows, body: MotionBody
         step, mesh=mesh(), in_specs=(P(), P(), split, split, split, split, P(), P(), P()),
         out_specs=(P(), P(), P()), check_vma=False,
     )(params, opt_state, x, mask, y, v_true, k_model, weights, body)  # fmt: skip
+
+
+@functools.partial(
+    jax.jit,
+    static_argnames=("graphdef", "tx", "config", "num_classes", "steps"),
+    donate_argnums=(0, 1),
+)
+def train_steps(params, opt_state, rest, motions: Motions, rows, body: MotionBody, keys,
+                weights, targets=None, first=0, *, graphdef, tx, config: TrainConfig,
+                num_classes: int, steps: int):  # fmt: skip
+    """``steps`` consecutive :func:`train_step` s in one call (a ``lax.scan``): step ``i``
+    draws from ``fold_in(keys[k], i)`` for ``i = first, ..., first + steps - 1``, so a run
+    does not depend on how it is cut into calls. Returns ``(params, opt_state, terms)``
+    with ``terms[name]`` ``[steps, K]``. One call per chunk keeps the host out of the
+    loop: on 2 cores, dispatching each step cost about a third of it."""
+    kw = dict(graphdef=graphdef, tx=tx, config=config, num_classes=num_classes)
+
+    def one(carry, i):
+        p, o = carry
+        step_keys = jax.vmap(lambda k: jax.random.fold_in(k, i))(keys)
+        p, o, terms = train_step(p, o, rest, motions, rows, body, step_keys, weights, targets,
+                                 **kw)  # fmt: skip
+        return (p, o), terms
+
+    index = jnp.asarray(first, jnp.int32) + jnp.arange(steps, dtype=jnp.int32)
+    (params, opt_state), terms = jax.lax.scan(one, (params, opt_state), index)
+    return params, opt_state, terms
+
+
+def _chunk(steps: int, most: int = 25) -> int:
+    """The largest divisor of ``steps`` up to ``most``: every call of :func:`train_steps`
+    in a run has one shape, hence one compile."""
+    return max(d for d in range(1, min(steps, most) + 1) if steps % d == 0)
 
 
 # --- whole runs ----------------------------------------------------------------------------
@@ -349,21 +398,26 @@ def train_actors(motions, body: MotionBody, model_config: M.ActorConfig, keys, *
     w = jnp.asarray(w)
     targets = stacked_targets(body, rows)
     history: dict[str, list] = {}
-    steps = range(config.steps)
+    chunk = _chunk(config.steps)
+    bar = None
     if progress:
         from tqdm.auto import tqdm
 
         desc = progress if isinstance(progress, str) else "ACTOR"
-        steps = tqdm(steps, desc=desc, unit="step", leave=False)
-    for i in steps:
-        step_keys = jax.vmap(lambda k, i=i: jax.random.fold_in(k, i))(k_train)
-        params, opt_state, terms = train_step(
-            params, opt_state, rest, motions, rows, body, step_keys, w, targets,
+        bar = tqdm(total=config.steps, desc=desc, unit="step", leave=False)
+    for first in range(0, config.steps, chunk):
+        params, opt_state, terms = train_steps(
+            params, opt_state, rest, motions, rows, body, k_train, w, targets, first,
             graphdef=graphdef, tx=tx, config=config, num_classes=model_config.num_classes,
+            steps=chunk,
         )  # fmt: skip
         for k, v in terms.items():
             history.setdefault(k, []).append(v)
-    history = {k: np.asarray(jnp.stack(v, axis=1)) for k, v in history.items()}
+        if bar is not None:
+            bar.update(chunk)
+    if bar is not None:
+        bar.close()
+    history = {k: np.asarray(jnp.concatenate(v).T) for k, v in history.items()}
     params = jax.device_get(params)
     out = [nnx.merge(graphdef, jax.tree.map(lambda a, i=i: jnp.asarray(a[i]), params), rest)
            for i in range(len(keys))]  # fmt: skip
