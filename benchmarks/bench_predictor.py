@@ -51,7 +51,7 @@ def random_windows(key, n: int, classes: int = 12) -> Windows:
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--preset", default="default", choices=list(M.PRESETS))
-    parser.add_argument("--steps", type=int, default=20)
+    parser.add_argument("--steps", type=int, default=50)
     args = parser.parse_args()
     config, train_cfg = M.PRESETS[args.preset], T.TRAIN_PRESETS[args.preset]
     train_cfg = dataclasses.replace(train_cfg, action_loss=False)
@@ -62,7 +62,7 @@ def main():
     bank = T.BankArrays(items, mask, items, mask)
     poses = np.asarray(0.3 * jax.random.normal(jax.random.key(3), (2000, 72)), np.float32)
     prior, _ = fit_prior(poses, jax.random.key(4), PriorConfig.tiny())
-    frozen = T.replicate(T.Frozen(joint_basis(load_body()), bank, prior, None))
+    frozen = T.replicate(T.prepared(T.Frozen(joint_basis(load_body()), bank, prior, None)))
 
     model = M.init_predictor(config, jax.random.key(0), batch_axis=T.AXIS)
     graphdef, params, rest = nnx.split(model, nnx.Param, ...)
@@ -83,6 +83,19 @@ def main():
     jax.block_until_ready(terms)
     step_s = (time.perf_counter() - t) / args.steps
 
+    chunk = 25  # what training runs: chunks of steps in one call
+    rows = np.broadcast_to(np.arange(bs), (chunk, bs))
+    batches = T.stack_batches(windows, rows)
+    active = np.ones(chunk, bool)
+    state, terms = T.train_steps(state, batches, active, frozen, **kw)  # compiles
+    jax.block_until_ready(terms)
+    calls = max(1, args.steps // chunk)
+    t = time.perf_counter()
+    for _ in range(calls):
+        state, terms = T.train_steps(state, batches, active, frozen, **kw)
+    jax.block_until_ready(terms)
+    chunk_s = (time.perf_counter() - t) / (calls * chunk)
+
     trained = nnx.merge(graphdef, state.params, state.rest)
     predict_s = best_time(
         lambda: jax.block_until_ready(T.predict(trained, windows, bank)), min_time=0.0
@@ -94,12 +107,14 @@ def main():
         f"{config.camera_width}, C_k = C_v = {config.key_width}, batch {bs}, "
         f"{len(jax.local_devices())} device(s): {jax.devices()[0].device_kind}"
     )
-    print(f"training: {1 / step_s:8.2f} steps/s  ({bs / step_s:8.0f} windows/s)")
+    print(f"training, one call a step: {1 / step_s:8.2f} steps/s  ({bs / step_s:8.0f} windows/s)")
+    print(f"training, {chunk} steps a call (as train_predictor): {1 / chunk_s:8.2f} steps/s  "
+          f"({bs / chunk_s:8.0f} windows/s)")
     print(f"prediction: {len(windows) / predict_s:8.0f} windows/s (eval mode, 30 future frames)")
     print(f"step FLOPs (XLA cost analysis): {flops / 1e9:8.3f} GFLOP")
     print(
-        f"achieved: {flops / step_s / 1e9:8.2f} GFLOP/s; matmul roofline here "
-        f"{peak / 1e9:8.1f} GFLOP/s; ratio {flops / step_s / peak:.4f}"
+        f"achieved (chunked): {flops / chunk_s / 1e9:8.2f} GFLOP/s; matmul roofline here "
+        f"{peak / 1e9:8.1f} GFLOP/s; ratio {flops / chunk_s / peak:.4f}"
     )
 
 

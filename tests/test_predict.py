@@ -357,3 +357,44 @@ def test_action_loss_reads_mean_shape_joints(windows, frozen):
     assert float(a["action"]) >= 0 and np.isfinite(float(a["action"]))
     np.testing.assert_allclose(float(b["action"]), float(a["action"]), rtol=1e-5, atol=1e-7)
     assert abs(float(b["parameter"]) - float(a["parameter"])) > 1e-3 * float(a["parameter"])
+
+
+def test_row_memory_reads_as_the_gathered_items(windows, frozen):
+    """Reading the bank by row index (keys and values mapped once per class) gives the
+    per-window gathered items' prediction and read weights."""
+    model = M.init_predictor(TINY, jax.random.key(3))
+    model.eval()
+    w = windows.subset(np.arange(6))
+    gathered = model(w.obs_pose, w.obs_betas, w.obs_camera, _memory(frozen.bank, w.label))
+    by_row = model(w.obs_pose, w.obs_betas, w.obs_camera,
+                   T.row_memory(frozen.bank, w.label))  # fmt: skip
+    np.testing.assert_allclose(by_row.pose, gathered.pose, rtol=1e-5, atol=1e-6)
+    for k in gathered.read:
+        np.testing.assert_allclose(by_row.read[k], gathered.read[k], rtol=1e-5, atol=1e-7)
+
+
+def test_chunked_steps_are_the_steps_one_by_one(windows, frozen):
+    """A chunk of steps in one scan gives the state and losses of the same steps taken one
+    call at a time; its inactive tail changes nothing."""
+    model = M.init_predictor(TINY, jax.random.key(4), batch_axis=T.AXIS)
+    graphdef, params, rest = nnx.split(model, nnx.Param, ...)
+    cfg = dataclasses.replace(T.TRAIN_PRESETS["tiny"], action_loss=False)
+    tx = T.make_optimizer(cfg, 2, 10)
+    kw = dict(graphdef=graphdef, tx=tx, weights=tuple(sorted(cfg.weight.items())), stage=2)
+    rows = np.arange(24).reshape(3, 8)
+
+    def fresh():  # the steps donate their state: a copy each time
+        return T.replicate(jax.tree.map(jnp.copy, T.TrainState(params, rest, tx.init(params))))
+
+    state, losses = fresh(), []
+    for r in rows[:2]:
+        batch = T.shard_batch(jax.tree.map(jnp.asarray, T.make_batch(windows, r)))
+        state, terms = T.train_step(state, batch, T.replicate(frozen), **kw)
+        losses.append(float(terms["loss"]))
+    active = np.array([True, True, False])
+    batches = T.stack_batches(windows, rows)
+    chunked, terms = T.train_steps(fresh(), batches, active, T.replicate(frozen), **kw)
+    np.testing.assert_allclose(np.asarray(terms["loss"])[:2], losses, rtol=1e-5)
+    for a, b in zip(jax.tree.leaves(chunked.params), jax.tree.leaves(state.params)):
+        np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-5, atol=1e-6)
+    assert T.chunk_size(78) == 20 and T.chunk_size(25) == 25 and T.chunk_size(3) == 3

@@ -268,3 +268,13 @@ def test_cached_prior(tmp_path):
         assert again.to_arrays()[k].tobytes() == first.to_arrays()[k].tobytes()
         assert direct.to_arrays()[k].tobytes() == first.to_arrays()[k].tobytes()
     assert first.info == direct.info
+
+
+def test_factored_prior_is_the_same_density(fitted, poses):
+    """The precomputed-Cholesky form a training step holds gives the prior's numbers."""
+    x = jnp.asarray(poses[:9])
+    fitted = fitted[0]
+    factored = fitted.factored()
+    np.testing.assert_array_equal(np.asarray(factored.nll(x)), np.asarray(fitted.nll(x)))
+    grad = jax.grad(lambda p, q: jnp.sum(p.nll(q)), argnums=1)
+    np.testing.assert_allclose(grad(factored, x), grad(fitted, x), rtol=1e-6, atol=1e-6)

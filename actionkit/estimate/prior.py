@@ -54,6 +54,7 @@ import functools
 import math
 from collections.abc import Mapping
 from pathlib import Path
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -158,6 +159,18 @@ class FitInfo:
         return cls(**data)
 
 
+def _features(pose, dim: int) -> jax.Array:
+    """``pose [..., 72]`` -> body pose ``[..., 69]`` for a pose prior (``dim`` 69); a
+    ``[..., dim]`` input passes as is."""
+    pose = jnp.asarray(pose)
+    if pose.ndim >= 1 and dim == BODY_SIZE and pose.shape[-1] == POSE_SIZE:
+        return pose[..., ROOT_SIZE:]
+    if pose.ndim == 0 or pose.shape[-1] != dim:
+        want = f"[..., {POSE_SIZE}] or [..., {BODY_SIZE}]" if dim == BODY_SIZE else f"[..., {dim}]"
+        raise ValueError(f"pose: expected shape {want}, got {tuple(pose.shape)}")
+    return pose
+
+
 @jax.tree_util.register_dataclass
 @dataclasses.dataclass(frozen=True)
 class PosePrior:
@@ -203,30 +216,17 @@ class PosePrior:
 
     def features(self, pose) -> jax.Array:
         """``pose [..., 72]`` -> body pose ``[..., 69]`` (a ``[..., D]`` input passes as is)."""
-        pose = jnp.asarray(pose)
-        if pose.ndim >= 1 and self.dim == BODY_SIZE and pose.shape[-1] == POSE_SIZE:
-            return pose[..., ROOT_SIZE:]
-        if pose.ndim == 0 or pose.shape[-1] != self.dim:
-            want = f"[..., {POSE_SIZE}] or [..., {BODY_SIZE}]" if self.dim == BODY_SIZE else (
-                f"[..., {self.dim}]")  # fmt: skip
-            raise ValueError(f"pose: expected shape {want}, got {tuple(pose.shape)}")
-        return pose
+        return _features(pose, self.dim)
 
     def component_log_density(self, pose) -> jax.Array:
         """``[..., C]``: ``log w_c + log N(x; μ_c, Σ_c)`` of each component, constants kept."""
-        x = self.features(pose)
-        batch = x.shape[:-1]
-        x = x.reshape(-1, self.dim).astype(self.means.dtype)  # [M, D]
+        return self.factored().component_log_density(pose)
+
+    def factored(self) -> FactoredPrior:
+        """The same mixture with its Cholesky factors computed: what a loop that evaluates
+        it many times (a training step) should hold, so they are computed once."""
         inv, half_logdet = self._inv_chol()
-
-        def maha(mu, linv):  # [D], [D, D] -> [M]: |L⁻¹ (x_m - mu)|², squared Mahalanobis
-            y = (x - mu[None]) @ linv.T  # [M, D], one matmul per component
-            return jnp.sum(y * y, -1)
-
-        maha = jax.vmap(maha, out_axes=1)(self.means, inv)  # [M, C]
-        log_norm = -0.5 * self.dim * _LOG_2PI - half_logdet  # [C]
-        out = jnp.log(self.weights)[None] + log_norm[None] - 0.5 * maha
-        return out.reshape(batch + (self.components,))
+        return FactoredPrior(self.weights, self.means, inv, half_logdet)
 
     def nll(self, pose) -> jax.Array:
         """``[...]``: SMPLify's prior, ``-max_c log(w_c N(x; μ_c, Σ_c))`` (module docstring).
@@ -304,6 +304,41 @@ class PosePrior:
     def save(self, path) -> Path:
         """Write the prior as ``.npz`` (arrays + a JSON header as bytes), atomically."""
         return save_npz_with_header(path, self.to_arrays())
+
+
+class FactoredPrior(NamedTuple):
+    """A :class:`PosePrior` with its Cholesky factors precomputed (:meth:`PosePrior.factored`;
+    a pytree of arrays): the same densities without a factorisation per call.
+
+    Attributes:
+      weights: ``[C]``; means: ``[C, D]``; inv_chol: ``[C, D, D]`` ``L_c⁻¹`` of
+      ``Σ_c = L_c L_cᵀ``; half_logdet: ``[C]`` ``log det Σ_c / 2``.
+    """
+
+    weights: jax.Array
+    means: jax.Array
+    inv_chol: jax.Array
+    half_logdet: jax.Array
+
+    def component_log_density(self, pose) -> jax.Array:
+        """``[..., C]``: ``log w_c + log N(x; μ_c, Σ_c)`` (as :class:`PosePrior`)."""
+        dim = self.means.shape[-1]
+        x = _features(pose, dim)
+        batch = x.shape[:-1]
+        x = x.reshape(-1, dim).astype(self.means.dtype)  # [M, D]
+
+        def maha(mu, linv):  # [D], [D, D] -> [M]: |L⁻¹ (x_m - mu)|², squared Mahalanobis
+            y = (x - mu[None]) @ linv.T  # [M, D], one matmul per component
+            return jnp.sum(y * y, -1)
+
+        maha = jax.vmap(maha, out_axes=1)(self.means, self.inv_chol)  # [M, C]
+        log_norm = -0.5 * dim * _LOG_2PI - self.half_logdet  # [C]
+        out = jnp.log(self.weights)[None] + log_norm[None] - 0.5 * maha
+        return out.reshape(batch + (self.weights.shape[0],))
+
+    def nll(self, pose) -> jax.Array:
+        """``[...]``: SMPLify's prior, as :meth:`PosePrior.nll`."""
+        return -jnp.max(self.component_log_density(pose), axis=-1)
 
 
 def _checked(arrays, key, shape, where) -> np.ndarray:

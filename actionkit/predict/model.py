@@ -112,12 +112,16 @@ class Memory(NamedTuple):
     Attributes:
       short, long: ``[B, N, Δt, 72]`` items (zeros where padded).
       short_mask, long_mask: ``[B, N]`` bool, True for real items.
+      rows: ``None``, or ``[B]`` ints: then ``short`` ... ``long_mask`` hold the bank's
+        rows (``[R, N, ...]``, one per class) and window ``b`` reads row ``rows[b]``. The
+        same reads; keys and values are computed once per row, not once per window.
     """
 
     short: jax.Array
     short_mask: jax.Array
     long: jax.Array
     long_mask: jax.Array
+    rows: jax.Array | None = None
 
 
 class Output(NamedTuple):
@@ -338,10 +342,11 @@ class Predictor(nnx.Module):
     # --- pieces -------------------------------------------------------------------------
 
     def _kv(self, reads, memory: Memory):
-        return {
-            k: (*reads[k].keys_values(getattr(memory, k)), getattr(memory, f"{k}_mask"))
-            for k in self.config.kinds
-        }
+        out = {}
+        for k in self.config.kinds:
+            kv = (*reads[k].keys_values(getattr(memory, k)), getattr(memory, f"{k}_mask"))
+            out[k] = kv if memory.rows is None else tuple(a[memory.rows] for a in kv)
+        return out
 
     def _read_all(self, reads, kv, window):
         outs, weights = [], {}

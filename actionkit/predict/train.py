@@ -47,8 +47,7 @@ import numpy as np
 import optax
 from flax import nnx
 
-from ..body.rotations import axis_angle_to_matrix
-from ..estimate.train import JointBasis, body_joints
+from ..estimate.train import JointBasis, pose_joints
 from ..nnx_files import merge_checked, state_arrays
 from . import model as M
 from .data import OBSERVED, Windows
@@ -157,9 +156,17 @@ def memory_index_like(memory, windows: Windows) -> np.ndarray | None:
 
 
 def gather_memory(bank: BankArrays, index) -> M.Memory:
+    """The items of bank row ``index[b]`` for each window ``b`` (:class:`~actionkit.predict.
+    model.Memory` ``[B, N, ...]``)."""
     return M.Memory(
         bank.short[index], bank.short_mask[index], bank.long[index], bank.long_mask[index]
     )
+
+
+def row_memory(bank: BankArrays, index) -> M.Memory:
+    """:func:`gather_memory`'s reads without the per-window copies: the bank's rows and
+    each window's row index (the model maps each row's items once)."""
+    return M.Memory(bank.short, bank.short_mask, bank.long, bank.long_mask, jnp.asarray(index))
 
 
 # --- batches and losses -----------------------------------------------------------------
@@ -218,8 +225,7 @@ def _sq(x):
 
 
 def _joints(basis: JointBasis, pose, betas):
-    rot = axis_angle_to_matrix(pose.reshape(pose.shape[:-1] + (24, 3)))
-    return body_joints(basis, rot, betas)
+    return pose_joints(basis, pose, betas)
 
 
 def _project(joints, camera):
@@ -227,8 +233,10 @@ def _project(joints, camera):
 
 
 class Frozen(NamedTuple):
-    """What the loss reads but never trains: the joint basis, the bank, the pose prior,
-    and the skeleton classifier's state (``None`` without the action loss)."""
+    """What the loss reads but never trains: the joint basis, the bank, the pose prior
+    (a :class:`~actionkit.estimate.prior.PosePrior`, or its :meth:`~actionkit.estimate.
+    prior.PosePrior.factored` form, which training uses: :func:`prepared`), and the
+    skeleton classifier's state (``None`` without the action loss)."""
 
     basis: JointBasis
     bank: BankArrays
@@ -236,11 +244,20 @@ class Frozen(NamedTuple):
     classifier: object
 
 
+def prepared(frozen: Frozen) -> Frozen:
+    """``frozen`` with the prior's Cholesky factors computed once (the same loss; inside
+    the step they cost an eighth of it)."""
+    from ..estimate.prior import PosePrior
+
+    prior = frozen.prior
+    return frozen._replace(prior=prior.factored() if isinstance(prior, PosePrior) else prior)
+
+
 def loss_terms(
     model: M.Predictor, batch: Batch, frozen: Frozen, *, classifier_def=None, stage: int = 2
 ) -> dict:
     """The weighted-sum's terms (see the module docstring), each a scalar."""
-    memory = gather_memory(frozen.bank, batch.memory) if model.config.uses_bank else None
+    memory = row_memory(frozen.bank, batch.memory) if model.config.uses_bank else None
     if stage == 1:
         pose, betas, camera = model.autoencode(
             batch.est_pose, batch.est_betas, batch.est_camera, memory, batch.label
@@ -428,6 +445,61 @@ def train_step(
     )(state, batch, frozen)
 
 
+@functools.partial(
+    jax.jit,
+    static_argnames=("graphdef", "tx", "weights", "stage", "classifier_def"),
+    donate_argnums=(0,),
+)
+def train_steps(
+    state: TrainState,
+    batches: Batch,
+    active,
+    frozen: Frozen,
+    *,
+    graphdef,
+    tx,
+    weights,
+    stage: int,
+    classifier_def=None,
+):
+    """Consecutive :func:`train_step` s in one call (a ``lax.scan``): ``batches`` holds
+    ``S`` batches stacked on a leading axis (``[S, batch, ...]``, :func:`stack_batches`),
+    ``active [S]`` bools; a step whose ``active`` is False leaves the state as it was
+    (the unused tail of an epoch's last chunk). Returns ``(state, terms [S])``. One call
+    per chunk keeps the host out of the loop: dispatching each step cost a tenth of it."""
+    kw = dict(graphdef=graphdef, tx=tx, weights=weights, stage=stage,
+              classifier_def=classifier_def)  # fmt: skip
+
+    def one(state, xs):
+        batch, on = xs
+        new, terms = train_step(state, batch, frozen, **kw)
+        return jax.tree.map(lambda a, b: jnp.where(on, a, b), new, state), terms
+
+    return jax.lax.scan(one, state, (batches, jnp.asarray(active)))
+
+
+def stack_batches(windows: Windows, rows: np.ndarray, *, memory=None, label=None) -> Batch:
+    """:func:`make_batch` of each row of ``rows [S, batch]``, stacked ``[S, batch, ...]``
+    and placed on the mesh (every batch split over the devices)."""
+    from jax.sharding import NamedSharding
+    from jax.sharding import PartitionSpec as P
+
+    flat = make_batch(windows, rows.reshape(-1), memory=memory, label=label)
+    stacked = jax.tree.map(lambda a: np.asarray(a).reshape(rows.shape + a.shape[1:]), flat)
+    n = mesh().size
+    if rows.shape[1] % n:
+        raise ValueError(f"rows: expected batches of a multiple of the {n} devices, got "
+                         f"{rows.shape[1]}")  # fmt: skip
+    return jax.device_put(stacked, NamedSharding(mesh(), P(None, AXIS)))
+
+
+def chunk_size(steps_per_epoch: int, most: int = 25) -> int:
+    """Steps per :func:`train_steps` call: an epoch in equal chunks of at most ``most``
+    (78 steps -> 4 chunks of 20), so its last chunk wastes few inactive steps."""
+    calls = -(-steps_per_epoch // most)
+    return -(-steps_per_epoch // calls)
+
+
 @functools.partial(jax.jit, static_argnames=("graphdef", "weights", "stage", "classifier_def"))
 def eval_terms(
     state: TrainState,
@@ -532,7 +604,7 @@ def train_predictor(
     e1, e2, _ = train.epochs()
     steps = (max(1, round(e1 * per_epoch)), max(1, round(e2 * per_epoch)))
     weights = tuple(sorted(train.weight.items()))
-    frozen = replicate(frozen)
+    frozen = replicate(prepared(frozen))
     history = {1: [], 2: [], "validation": []}
     bar = None
     if progress:
@@ -553,17 +625,20 @@ def train_predictor(
         state = replicate(TrainState(params, rest, tx.init(params)))
         cdef = classifier_def if (stage == 2 and train.action_loss) else None
         done = 0
+        chunk = chunk_size(per_epoch)
         while done < count:
             order_key, k = jax.random.split(order_key)
             perm = np.asarray(jax.random.permutation(k, n))
-            for i in range(min(per_epoch, count - done)):
-                idx = perm[i * bs : (i + 1) * bs]
-                batch = shard_batch(
-                    jax.tree.map(jnp.asarray, make_batch(windows, idx, memory=memory, label=label))
-                )
-                state, terms = train_step(
+            todo = min(per_epoch, count - done)
+            for a in range(0, todo, chunk):
+                take = min(chunk, todo - a)
+                rows = perm[(a + np.minimum(np.arange(chunk), take - 1))[:, None] * bs
+                            + np.arange(bs)[None]]  # fmt: skip
+                batches = stack_batches(windows, rows, memory=memory, label=label)
+                state, terms = train_steps(
                     state,
-                    batch,
+                    batches,
+                    np.arange(chunk) < take,
                     frozen,
                     graphdef=graphdef,
                     tx=tx,
@@ -571,10 +646,10 @@ def train_predictor(
                     stage=stage,
                     classifier_def=cdef,
                 )
-                history[stage].append(terms["loss"])
-                done += 1
+                history[stage].extend(np.asarray(terms["loss"])[:take])
                 if bar is not None:
-                    bar.update(1)
+                    bar.update(take)
+            done += todo
             if stage == 2 and val_batch is not None:
                 val = float(
                     eval_terms(
