@@ -16,6 +16,15 @@ settings.register_profile("kit", max_examples=40, deadline=None, derandomize=Tru
 settings.load_profile("kit")
 
 
+@pytest.fixture(scope="module", autouse=True)
+def _release_compiled_code():
+    """Drop JAX's compiled executables after each test module. Each one holds a few memory
+    maps; the whole suite in one process reached Linux's default limit of 65,530 (the
+    compiler then crashes or reports "Cannot allocate memory")."""
+    yield
+    jax.clear_caches()
+
+
 @pytest.fixture(scope="session")
 def toy_model():
     """A small random-but-valid SMPL-format model (300 vertices, 10 betas)."""

@@ -186,6 +186,9 @@ def _draw(spec: FigureSpec, out_dir: Path, cache, force: bool) -> tuple[dict, Pa
         # close what the figure opened, also on error: pyplot would keep it alive
         for num in set(plt.get_fignums()) - open_before:
             plt.close(num)
+        # and its compiled programs: each holds memory maps, and a whole run's worth
+        # exhausts Linux's default 65,530 (LLVM then fails with "Cannot allocate memory")
+        jax.clear_caches()
     seconds = time.perf_counter() - start
     events = cache.events[first_event:]
     computed = sum(e["compute_s"] for e in events if not e["hit"])
