@@ -36,6 +36,7 @@ import jax.numpy as jnp
 import numpy as np
 from flax import nnx
 
+from ..body import kinematics
 from ..motion.splits import ACTOR_FRAMES
 from . import body as body_module
 from . import data, rows
@@ -253,7 +254,7 @@ def evaluator(dataset: str, true: Mapping[str, Motions], body: MotionBody, confi
         }
 
     value = cache.get_or_compute(f"actor_evaluator_{dataset}", settings, compute,
-                                 code=[E, data, body_module, rows])  # fmt: skip
+                                 code=[E, data, body_module, kinematics, rows])  # fmt: skip
     rec = module_from_arrays(value["recogniser"], format=RECOGNISER_FORMAT,
                              build=_recogniser_build, where=f"{dataset} evaluator")[0]  # fmt: skip
     return Evaluator(rec, value["train_features"], value["test_features"], body)
@@ -309,7 +310,7 @@ def trained(dataset: str, train_splits: Mapping[str, Motions], body: MotionBody,
         }
 
     value = cache.get_or_compute(f"actor_models_{dataset}", settings, compute,
-                                 code=[T, M, data, rows, body_module])  # fmt: skip
+                                 code=[T, M, data, rows, body_module, kinematics])  # fmt: skip
     models = {member: T.actor_from_arrays(a, where=f"{dataset} seed {seed} {member}")
               for member, a in zip(group, value["models"])}  # fmt: skip
     return (models, dict(value["history"])) if with_history else models

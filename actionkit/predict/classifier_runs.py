@@ -174,6 +174,7 @@ def actor_inputs(cache=None, dataset: str = DATASET) -> dict:
     from ..actor.body import motion_body
     from ..actor.data import Motions
     from ..actor.sources import actor_classes
+    from ..body import kinematics
     from ..body.makehuman.build import load_body
     from ..memory import sources
     from ..motion import splits
@@ -199,8 +200,9 @@ def actor_inputs(cache=None, dataset: str = DATASET) -> dict:
 
     settings = {"dataset": dataset, "frames": frames, "stride": TEST_STRIDE,
                 "data": sources._data_version(dataset)}  # fmt: skip
+    code = [body_module, kinematics, data_module, rows_module, splits]
     value = cache.get_or_compute(f"classifier_report_actor_inputs_{dataset}", settings, compute,
-                                 code=[body_module, data_module, rows_module, splits])  # fmt: skip
+                                 code=code)  # fmt: skip
     out = dict(value)
     out["classes"] = tuple(value["classes"])
     out["motions"] = Motions.from_arrays(value["motions"])
@@ -285,5 +287,8 @@ def trained_probs(name: str, data: dict, config: ReportConfig, seed: int, fracti
             out = _train_predictor_classifier(name, data, getattr(config, name), seed, fraction)
         return {**out, "seconds": time.perf_counter() - t0}
 
+    from ..body import kinematics
+    from ..estimate import train as estimate_train
+
     return cache.get_or_compute(f"classifier_report_{DATASET}", settings, compute,
-                                code=[C, augment, E])  # fmt: skip
+                                code=[C, augment, E, kinematics, estimate_train])  # fmt: skip
