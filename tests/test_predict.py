@@ -11,6 +11,7 @@ from flax import nnx
 
 from actionkit.estimate.prior import PriorConfig, fit_prior
 from actionkit.estimate.train import joint_basis
+from actionkit.predict import losses as L
 from actionkit.predict import model as M
 from actionkit.predict import train as T
 from actionkit.predict.data import FUTURE, LENGTH, OBSERVED, Windows
@@ -35,10 +36,10 @@ def fake_windows(key, n: int, basis=None) -> Windows:
     camera = np.repeat(camera, LENGTH, 1)
     keypoints = np.zeros((n, LENGTH, 24, 2), np.float32)
     if basis is not None:
-        joints = T._joints(
+        joints = L._joints(
             basis, jnp.asarray(pose), jnp.broadcast_to(betas[:, None], (n, LENGTH, 10))
         )
-        keypoints = np.asarray(T._project(joints, jnp.asarray(camera)), np.float32)
+        keypoints = np.asarray(L._project(joints, jnp.asarray(camera)), np.float32)
     arrays = dict(
         obs_pose=est[:, :OBSERVED],
         obs_betas=np.repeat(betas[:, None], OBSERVED, 1),

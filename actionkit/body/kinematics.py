@@ -120,7 +120,7 @@ def chain_minor(rotations: list, offsets: list, parents: Sequence[int]) -> tuple
     off_at = list(zip(*[split(o) for o in offsets]))
     g_rot = [list(rot_at[0])]
     g_pos = [[jnp.broadcast_to(o, (1,) + rotations[0].shape[1:]) for o in off_at[0]]]
-    for (joints, up), r, o in zip(levels, rot_at[1:], off_at[1:]):
+    for (_, up), r, o in zip(levels, rot_at[1:], off_at[1:]):
         g = [take_rows(c, up) for c in g_rot[-1]]
         p = [take_rows(c, up) for c in g_pos[-1]]
         g_rot.append([g[3 * a] * r[c] + g[3 * a + 1] * r[3 + c] + g[3 * a + 2] * r[6 + c]

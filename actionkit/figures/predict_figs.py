@@ -308,12 +308,12 @@ def predictor_attention(ctx: FigureContext) -> Figure:
     ax.set_xlabel("frame predicted (observed up to the dashed line, then rolled out)")
     ax.set_ylabel("memory item of the recognised class")
     fig.colorbar(im, ax=ax, label="read weight")
-    from ..estimate.train import joint_basis
+    from ..estimate.train import joint_basis, pose_joints
 
     basis = joint_basis(load_body())
     best = np.argsort(-weights.sum(0))[:3]
     items = bank.short[top[0]][best]  # [3, Δt, 72]
-    joints = np.asarray(T._joints(basis, items, np.zeros((3, 8, 10), np.float32)))
+    joints = np.asarray(pose_joints(basis, items, np.zeros((3, 8, 10), np.float32)))
     for a, j, b in zip(item_axes, joints, best):
         for t, frame in enumerate(j):
             colour = (0.2 + 0.6 * t / len(j),) * 3

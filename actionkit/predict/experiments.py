@@ -308,7 +308,14 @@ def run(
             result["table6"] = table6
         return result
 
-    code = [M, T, data, evaluate, model, classifiers]
+    from ..body import kinematics
+    from ..estimate import prior as prior_module
+    from ..estimate import train as estimate_train
+    from . import losses
+
+    # the step's own modules and those its loss computes with (joints, prior)
+    code = [M, T, losses, data, evaluate, model, classifiers, kinematics, prior_module,
+            estimate_train]  # fmt: skip
     return cache.get_or_compute(f"predictor_run_{dataset}_{name}", settings, compute, code=code)
 
 
