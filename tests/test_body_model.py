@@ -172,10 +172,8 @@ def test_frame_minor_chain_is_forward_kinematics(parents):
                        jnp.float32).reshape(5, n, 3, 3)  # fmt: skip
     rest = jnp.asarray(rng.normal(size=(n, 3)), jnp.float32)
     world = forward_kinematics(rots, rest, parents)  # [5, J, 4, 4]
-    offsets = rest - rest[np.array([max(p, 0) for p in parents])] * np.array(
-        [[p >= 0] for p in parents], np.float32)  # fmt: skip
     minor = jnp.moveaxis(rots.reshape(5, n, 9), 0, -1)  # [J, 9, F]
-    g, pos = chain_minor([minor[:, i] for i in range(9)], [offsets[:, c, None] for c in range(3)],
+    g, pos = chain_minor([minor[:, i] for i in range(9)], [rest[:, c, None] for c in range(3)],
                          parents)  # fmt: skip
     assert_close(jnp.moveaxis(jnp.stack(g, -1), 1, 0).reshape(5, n, 3, 3), world[..., :3, :3],
                  scale=1.0)  # fmt: skip

@@ -18,7 +18,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..body.kinematics import chain_minor
+from ..body.kinematics import chain_minor, frames_first, frames_last
 
 NUM_VERTICES = 128  # the L_V subset
 
@@ -86,11 +86,6 @@ def _lift(a, like):
     return jnp.reshape(a, (1,) * (like.ndim - a.ndim) + a.shape)
 
 
-def _frames_last(x):
-    """``[..., 25, 6] -> [25, 6, F]`` with ``F`` the flattened leading axes."""
-    return jnp.moveaxis(x.reshape((-1,) + x.shape[-2:]), 0, -1)
-
-
 def _local_rotations(xm) -> list:
     """6D rows ``xm [25, 6, F]`` -> the 24 local rotations as 9 arrays ``[24, F]`` (entry
     ``3 a + b`` is row ``a``, column ``b``), by the Gram-Schmidt of
@@ -114,10 +109,7 @@ def _chain(rot: list, rest_joints) -> tuple[list, list]:
     """Forward kinematics over :data:`PARENTS` (:func:`~actionkit.body.kinematics.
     chain_minor`): local rotations (9 arrays ``[24, F]``) and the rest joints ``[24, 3]``
     -> global rotations (9 arrays ``[24, F]``) and joint positions (3 arrays ``[24, F]``)."""
-    parent = np.array([max(p, 0) for p in PARENTS])
-    is_child = np.array([[p >= 0] for p in PARENTS], np.float32)
-    offsets = rest_joints - rest_joints[parent] * is_child  # [24, 3]; the root's is absolute
-    return chain_minor(rot, [offsets[:, a, None] for a in range(3)], PARENTS)
+    return chain_minor(rot, [rest_joints[:, a, None] for a in range(3)], PARENTS)
 
 
 def _skin(body: MotionBody, rot: list, g_rot: list, g_pos: list) -> list:
@@ -142,24 +134,18 @@ def _skin(body: MotionBody, rot: list, g_rot: list, g_pos: list) -> list:
             for a in range(3)]  # fmt: skip
 
 
-def _frames_first(parts: list, lead: tuple):
-    """3 arrays ``[M, F]`` -> ``[*lead, M, 3]``."""
-    out = jnp.moveaxis(jnp.stack(parts, axis=-1), 1, 0)  # [F, M, 3]
-    return out.reshape(lead + out.shape[1:])
-
-
 def to_joints(body: MotionBody, x) -> jax.Array:
     """``x [..., 25, 6]`` -> joints ``[..., 24, 3]`` (β = 0, root translation added)."""
-    _, pos = _chain(_local_rotations(_frames_last(x)), body.rest_joints)
-    return _frames_first(pos, x.shape[:-2]) + x[..., 24, None, :3]
+    _, pos = _chain(_local_rotations(frames_last(x, 2)), body.rest_joints)
+    return frames_first(pos, x.shape[:-2]) + x[..., 24, None, :3]
 
 
 def to_vertices(body: MotionBody, x, translate: bool = True) -> jax.Array:
     """``x [..., 25, 6]`` -> the subset's vertices ``[..., N, 3]`` (β = 0, with the pose
     blend shapes; the root translation added unless ``translate=False``)."""
-    rot = _local_rotations(_frames_last(x))
+    rot = _local_rotations(frames_last(x, 2))
     g_rot, g_pos = _chain(rot, body.rest_joints)
-    skinned = _frames_first(_skin(body, rot, g_rot, g_pos), x.shape[:-2])
+    skinned = frames_first(_skin(body, rot, g_rot, g_pos), x.shape[:-2])
     return skinned + x[..., 24, None, :3] if translate else skinned
 
 

@@ -14,6 +14,7 @@ from collections.abc import Sequence
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from .skeleton import validate_parents
 
@@ -72,6 +73,18 @@ def forward_kinematics(rotations, rest_joints, parents: Sequence[int]):
 # is element-wise over frames, and joints go a tree level at a time.
 
 
+def frames_last(x, trailing: int):
+    """``[..., *S] -> [*S, F]`` for the ``trailing`` axes ``S``, ``F`` the flattened leading
+    axes: the layout of :func:`chain_minor`'s arrays."""
+    return jnp.moveaxis(x.reshape((-1,) + x.shape[x.ndim - trailing :]), 0, -1)
+
+
+def frames_first(parts: list, lead: tuple):
+    """3 arrays ``[M, F]`` (a point's entries, frames last) -> ``[*lead, M, 3]``."""
+    out = jnp.moveaxis(jnp.stack(parts, axis=-1), 1, 0)  # [F, M, 3]
+    return out.reshape(lead + out.shape[1:])
+
+
 def tree_levels(parents: Sequence[int]) -> list[tuple[list[int], list[int]]]:
     """``(joints, parent positions)`` per depth >= 1: the joints at that depth, and where
     each one's parent sits among the joints of the depth before."""
@@ -95,18 +108,22 @@ def take_rows(a, rows: Sequence[int]):
     return parts[0] if len(parts) == 1 else jnp.concatenate(parts)
 
 
-def chain_minor(rotations: list, offsets: list, parents: Sequence[int]) -> tuple[list, list]:
+def chain_minor(rotations: list, rest_joints: list, parents: Sequence[int]) -> tuple[list, list]:
     """Global rotations and joint positions, frame-minor.
 
     Args:
       rotations: 9 arrays ``[J, F]``, the local rotations (entry ``3 a + b`` is row ``a``,
         column ``b``).
-      offsets: 3 arrays ``[J, F]`` or ``[J, 1]``: ``J_j - J_parent(j)``, the root's absolute.
+      rest_joints: 3 arrays ``[J, F]`` or ``[J, 1]``, the rest joints' coordinates.
       parents: as :func:`forward_kinematics` (static).
     Returns:
       ``(rotations, positions)``: 9 and 3 arrays ``[J, F]``, as ``G[..., :3, :3]`` and
       ``G[..., :3, 3]`` of :func:`forward_kinematics`.
     """
+    parent = [max(p, 0) for p in parents]
+    is_child = np.array([[p >= 0] for p in parents], np.float32)
+    # t_j = J_j - J_parent(j), the root's absolute (as forward_kinematics)
+    offsets = [r - r[np.array(parent)] * is_child for r in rest_joints]
     levels = tree_levels(parents)
     order = [0] + [j for joints, _ in levels for j in joints]
     if order == list(range(len(parents))):

@@ -48,7 +48,7 @@ import numpy as np
 import optax
 from flax import nnx
 
-from ..body.kinematics import chain_minor
+from ..body.kinematics import chain_minor, frames_first, frames_last
 from ..body.rotations import axis_angle_to_matrix
 from ..body.skeleton import NUM_JOINTS
 from . import regressor as reg
@@ -99,7 +99,7 @@ def body_joints(basis: JointBasis, rotations, betas):
     """
     lead = jnp.broadcast_shapes(rotations.shape[:-3], betas.shape[:-1])
     rotations = jnp.broadcast_to(rotations, lead + rotations.shape[-3:])
-    rot = jnp.moveaxis(rotations.reshape((-1, len(basis.parents), 9)), 0, -1)  # [J, 9, F]
+    rot = frames_last(rotations.reshape(lead + (len(basis.parents), 9)), 2)  # [J, 9, F]
     return _posed(basis, [rot[:, i] for i in range(9)], betas, lead)
 
 
@@ -111,7 +111,7 @@ def pose_joints(basis: JointBasis, pose, betas):
 
     lead = jnp.broadcast_shapes(pose.shape[:-1], betas.shape[:-1])
     pose = jnp.broadcast_to(pose, lead + pose.shape[-1:])
-    w = jnp.moveaxis(pose.reshape((-1, len(basis.parents), 3)), 0, -1)  # [J, 3, F]
+    w = frames_last(pose.reshape(lead + (len(basis.parents), 3)), 2)  # [J, 3, F]
     x, y, z = w[:, 0], w[:, 1], w[:, 2]
     t2 = x * x + y * y + z * z
     a, b = _sinc_and_half_cosc(t2)
@@ -130,12 +130,8 @@ def _posed(basis: JointBasis, rot: list, betas, lead: tuple):
     flat_betas = betas.reshape(-1, betas.shape[-1])  # [F, S]
     rest = basis.dirs.reshape(n_joints * 3, -1) @ flat_betas.T  # [J * 3, F]
     rest = rest.reshape(n_joints, 3, -1) + basis.template[:, :, None]
-    parent = np.array([max(p, 0) for p in basis.parents])
-    is_child = np.array([[p >= 0] for p in basis.parents], np.float32)
-    offsets = [rest[:, c] - rest[parent, c] * is_child for c in range(3)]  # [J, F] each
-    _, pos = chain_minor(rot, offsets, basis.parents)
-    out = jnp.moveaxis(jnp.stack(pos, axis=-1), 1, 0)  # [F, J, 3]
-    return out.reshape(lead + (n_joints, 3))
+    _, pos = chain_minor(rot, [rest[:, c] for c in range(3)], basis.parents)
+    return frames_first(pos, lead)
 
 
 # --- data ----------------------------------------------------------------------------------
