@@ -230,7 +230,10 @@ def test_stage_one_trains_no_temporal_model(windows, frozen):
 
 
 def test_train_predictor_is_deterministic_and_reloads(tmp_path, windows, frozen):
-    train_cfg = dataclasses.replace(T.TRAIN_PRESETS["tiny"], action_loss=False, epoch_scale=0.1)
+    train_cfg = dataclasses.replace(
+        T.TRAIN_PRESETS["tiny"], action_loss=False, stage1_epochs=0.6, max_epochs=3.0,
+        drop_epoch=1.2,
+    )
     runs = [
         T.train_predictor(
             windows,
@@ -243,7 +246,10 @@ def test_train_predictor_is_deterministic_and_reloads(tmp_path, windows, frozen)
         for _ in range(2)
     ]
     assert runs[0].history == runs[1].history
-    assert len(runs[0].history["validation"]) >= 1
+    assert runs[0].curves == runs[1].curves
+    stage2 = np.asarray(runs[0].curves["stage"]) == 2
+    assert np.isfinite(np.asarray(runs[0].curves["validation_pa_mpjpe"])[stage2]).all()
+    assert runs[0].best_epoch is not None and runs[0].converged is None  # fixed epochs
     pred = T.predict(runs[0].model, windows, frozen.bank, chunk=16)
     again = T.predict(runs[1].model, windows, frozen.bank, chunk=16)
     for a, b in zip(pred, again):
@@ -399,3 +405,114 @@ def test_chunked_steps_are_the_steps_one_by_one(windows, frozen):
     for a, b in zip(jax.tree.leaves(chunked.params), jax.tree.leaves(state.params)):
         np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-5, atol=1e-6)
     assert T.chunk_size(78) == 20 and T.chunk_size(25) == 25 and T.chunk_size(3) == 3
+
+
+def _turned_windows(w: Windows, turn) -> Windows:
+    """``w`` with every θ's root turned by ``turn [3, 3]`` (the whole window, seen from
+    another side)."""
+    t = jnp.broadcast_to(jnp.asarray(turn), (len(w), 3, 3))
+    turned = {k: np.asarray(L.turn_roots(jnp.asarray(getattr(w, k)), t))
+              for k in ("obs_pose", "est_pose", "pose")}  # fmt: skip
+    return dataclasses.replace(w, **turned)
+
+
+def _yaw(angle):
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]], np.float32)
+
+
+def test_heading_frame_faces_the_last_observed_frame_forward(windows, frozen):
+    batch = jax.tree.map(jnp.asarray, T.make_batch(windows, np.arange(8)))
+    turned, turn = L.in_heading_frame(batch)
+    again = np.asarray(L.heading_turns(turned.obs_pose))
+    np.testing.assert_allclose(again, np.broadcast_to(np.eye(3), again.shape), atol=1e-5)
+    # the joints of the turned truth, turned back, are the truth's (what the 2D term reads)
+    betas = jnp.broadcast_to(batch.betas[:, None], batch.pose.shape[:2] + (10,))
+    world = np.asarray(L._joints(frozen.basis, batch.pose, betas))
+    back = np.asarray(L.unturn_joints(L._joints(frozen.basis, turned.pose, betas), turn))
+    np.testing.assert_allclose(back, world, atol=1e-5 * max(1.0, np.abs(world).max()))
+
+
+def test_prediction_turns_with_the_window(windows, frozen):
+    """θ is predicted in each window's heading frame: a window turned about the vertical
+    gets the same prediction, turned the same way."""
+    model = M.init_predictor(TINY, jax.random.key(5))
+    w = windows.subset(np.arange(8))
+    q = _yaw(0.7)
+    a = T.predict(model, w, frozen.bank, chunk=8)
+    b = T.predict(model, _turned_windows(w, q), frozen.bank, chunk=8)
+    from actionkit.body.rotations import axis_angle_to_matrix
+
+    root_a = np.asarray(axis_angle_to_matrix(jnp.asarray(a[0][..., :3])))
+    root_b = np.asarray(axis_angle_to_matrix(jnp.asarray(b[0][..., :3])))
+    np.testing.assert_allclose(root_b, q @ root_a, atol=1e-4)
+    np.testing.assert_allclose(b[0][..., 3:], a[0][..., 3:], atol=1e-4)
+    for x, y in zip(a[1:], b[1:]):
+        np.testing.assert_allclose(y, x, atol=1e-4)
+
+
+def test_losses_are_per_frame_averages(windows, frozen):
+    """Eq. 7 and 8 are summed over their dimensions and divided by windows x frames."""
+    model = M.init_predictor(TINY, jax.random.key(6))
+    model.eval()
+    batch = jax.tree.map(jnp.asarray, T.make_batch(windows, np.arange(6)))
+    terms = T.loss_terms(model, batch, frozen)
+    turned, _ = L.in_heading_frame(batch)
+    memory = T.row_memory(frozen.bank, batch.memory)
+    out = model(turned.obs_pose, turned.obs_betas, turned.obs_camera, memory, future=FUTURE)
+    sq = lambda a, b: np.sum(np.square(np.asarray(a) - np.asarray(b)), -1)  # noqa: E731
+    param = (sq(out.pose, turned.pose[:, 1:]) + sq(out.betas, np.asarray(batch.betas)[:, None])
+             + sq(out.camera, batch.camera[:, 1:]))  # fmt: skip
+    np.testing.assert_allclose(float(terms["parameter"]), param.mean(), rtol=1e-5)
+    targets = model.encode(turned.est_pose[:, 1:], turned.est_betas[:, 1:],
+                           turned.est_camera[:, 1:])  # fmt: skip
+    latent = sum(sq(p, t) for p, t in zip(out.latents, targets))
+    np.testing.assert_allclose(float(terms["latent"]), latent.mean(), rtol=1e-5)
+
+
+def test_stopping_rule_waits_for_the_drop_and_the_patience():
+    kw = dict(drop_epoch=3, patience=2, min_improvement=0.01)
+    assert not T.should_stop([10, 9, 9, 9], **kw)  # no gain for 2 epochs, but before the drop
+    assert T.should_stop([10, 9, 8, 7, 7, 7], **kw)
+    assert not T.should_stop([10, 9, 8, 7, 7, 6.5], **kw)  # the last epoch gained
+    assert T.should_stop([10, 9, 8, 7, 6.99, 6.98], **kw)  # gains under 1 % do not count
+    with pytest.raises(ValueError, match="patience"):
+        dataclasses.replace(T.TRAIN_PRESETS["default"], patience=0)
+    with pytest.raises(ValueError, match="weights"):
+        dataclasses.replace(T.TRAIN_PRESETS["default"], weights=(("latnet", 1.0),))
+
+
+def test_a_residual_model_starts_from_the_last_observed_pose(windows, frozen):
+    """With ``theta_residual`` θ is the last observed estimate plus the decoded change: a
+    decoder that decodes nothing predicts the present for every future frame, in the
+    world's frame."""
+    config = dataclasses.replace(TINY, theta_residual=True)
+    model = M.init_predictor(config, jax.random.key(7))
+    out = model.theta.decoder.out
+    out.kernel[...] = jnp.zeros_like(out.kernel[...])
+    out.bias[...] = jnp.zeros_like(out.bias[...])
+    w = windows.subset(np.arange(8))
+    pose, _, _ = T.predict(model, w, frozen.bank, chunk=8)
+    from actionkit.body.rotations import axis_angle_to_matrix
+
+    last = np.asarray(w.obs_pose[:, -1:]).repeat(FUTURE, 1)
+    rot = lambda p: np.asarray(axis_angle_to_matrix(jnp.asarray(p[..., :3])))  # noqa: E731
+    np.testing.assert_allclose(rot(pose), rot(last), atol=1e-5)
+    np.testing.assert_allclose(pose[..., 3:], last[..., 3:], atol=1e-6)
+    # with any decoder, frame 15's one-step prediction is the observation itself
+    fresh = M.init_predictor(config, jax.random.key(8))
+    out = fresh(w.obs_pose, w.obs_betas, w.obs_camera, T.gather_memory(frozen.bank, w.label))
+    np.testing.assert_allclose(out.pose[:, OBSERVED - 2], w.obs_pose[:, -1], atol=1e-6)
+
+
+def test_bank_items_face_where_the_heading_frame_faces():
+    """The bank's items come out of ``cut_items`` facing the way ``facing_turn`` turns to."""
+    from actionkit.body.rotations import axis_angle_to_matrix
+    from actionkit.memory.dynamics import cut_items
+
+    pose = np.asarray(0.8 * jax.random.normal(jax.random.key(8), (40, 72)), np.float32)
+    items, _ = cut_items(pose)
+    turn = np.asarray(L.facing_turn(axis_angle_to_matrix(jnp.asarray(items[:, 0, :3]))))
+    np.testing.assert_allclose(turn, np.broadcast_to(np.eye(3), turn.shape), atol=1e-5)
+    raw = axis_angle_to_matrix(jnp.asarray(pose[:1, :3]))
+    assert not np.allclose(np.asarray(L.facing_turn(raw)), np.eye(3), atol=1e-3)

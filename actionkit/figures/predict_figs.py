@@ -29,6 +29,7 @@ TABLE_TITLES = {
     "table4": "Table 4: action-agnostic vs action-specific bank (no action loss)",
     "table5": "Table 5: short-term memory only, and K = 2 … 5",
     "table6": "Table 6: the class that picks the bank",
+    "decoding": "Decoding θ itself (the paper's) or its change since the last observed frame",
 }
 _RECORDS: dict = {}
 
@@ -65,28 +66,43 @@ def dataset_records(ctx: FigureContext, dataset: str) -> dict:
 
     jax.clear_caches()  # see results.table_records
     records = R.table_records(dataset, PRESET, cache=ctx.cache, progress=True)
+    runs = R.run_summaries(dataset, PRESET, cache=ctx.cache)
     acc = [R.recogniser_accuracy(dataset, s, PRESET, cache=ctx.cache) for s in E.SEEDS]
     meta = {
         "dataset": dataset,
         "preset": PRESET,
         "seeds": list(E.SEEDS),
+        "seeds_per_method": {m: list(E.seeds_of(m)) for m in E.VARIANTS},
         "recogniser_test_accuracy": acc,
         "ci": "mean over seeds ± Student t 95 % half-width, t(0.975, n-1) sd / sqrt(n)",
-    }
+        "stopping": "stage 2 stops when 5 epochs after the rate drop (epoch 12) have not "
+        "lowered the best validation theta-only PA-MPJPE by 0.5 %; cap 90 epochs; the best "
+        "epoch's parameters are kept",
+        "runs": {
+            f"{r['method']}/seed{r['seed']}": {
+                "steps": r["steps"], "converged": r["converged"], "best_epoch": r["best_epoch"]
+            }
+            for r in runs
+        },
+    }  # fmt: skip
     if ctx.out_dir is not None:
+        from .. import curves
         from .._io import atomic_open
+        from ..predict.train import CURVES
 
         folder = ctx.out_dir / "results"
         folder.mkdir(parents=True, exist_ok=True)
         for table, recs in records.items():
             tables.write_results(folder / f"{table}_{dataset}.json", recs, meta)
+        curves.write_curves(folder / f"predictor_curves_{dataset}.json", runs,
+                            {k: v for k, v in meta.items() if k != "runs"}, CURVES)  # fmt: skip
         with atomic_open(ctx.out_dir / f"predictor_tables_{dataset}.md") as fh:
-            fh.write(markdown(records, dataset, acc))
-    _RECORDS[key] = (records, acc)
+            fh.write(markdown(records, dataset, acc, runs))
+    _RECORDS[key] = (records, acc, runs)
     return _RECORDS[key]
 
 
-def markdown(records: dict, dataset: str, accuracy) -> str:
+def markdown(records: dict, dataset: str, accuracy, runs=()) -> str:
     """Every table of one dataset as markdown (PA-MPJPE and PCK; Table 1 with and without
     DTW; the ablations without, as the paper reports them)."""
     from ..predict import tables
@@ -99,6 +115,15 @@ def markdown(records: dict, dataset: str, accuracy) -> str:
         f"Recogniser test accuracy per seed: {acc}.",
         "",
     ]
+    if runs:
+        done = [r for r in runs if r["converged"]]
+        steps = [sum(r["steps"]) for r in runs]
+        out += [
+            f"Training: {len(done)} of {len(runs)} runs stopped on the validation criterion "
+            f"before the cap; steps per run {min(steps)}–{max(steps)} (curves: "
+            f"`results/predictor_curves_{dataset}.json`, `predictor_curves_{dataset}.png`).",
+            "",
+        ]
     for table, recs in records.items():
         rows = tables.aggregate(recs)
         for r in rows:
@@ -127,7 +152,7 @@ def markdown(records: dict, dataset: str, accuracy) -> str:
 def table_figure(ctx: FigureContext, table: str, dataset: str) -> Figure:
     from ..predict import tables
 
-    records, acc = dataset_records(ctx, dataset)
+    records, acc, _ = dataset_records(ctx, dataset)
     labels = method_labels()
     rows = tables.aggregate(records[table])
     for r in rows:
@@ -157,6 +182,64 @@ def _register_tables():
 
 
 _register_tables()
+
+
+def curves_figure(ctx: FigureContext, dataset: str) -> Figure:
+    """Every run's validation error, training loss and clipped share per epoch."""
+    import matplotlib as mpl
+
+    from ..predict.train import TRAIN_PRESETS
+
+    clip = TRAIN_PRESETS[PRESET].clip_norm
+    _, _, runs = dataset_records(ctx, dataset)
+    labels = method_labels()
+    methods = list(dict.fromkeys(r["method"] for r in runs))
+    colours = dict(zip(methods, mpl.colormaps["tab20"].colors[::1]))
+    fig = Figure(figsize=(13, 4.6), layout="constrained")
+    fig.suptitle(
+        f"Training the predictor on {dataset}: every variant and seed (best epoch marked)",
+        x=0.01, ha="left", fontsize=12, color=TITLE_COLOR,
+    )  # fmt: skip
+    val_ax, loss_ax, clip_ax = fig.subplots(1, 3)
+    for r in runs:
+        c = r["curves"]
+        colour = colours[r["method"]]
+        label = labels.get(r["method"], r["method"]) if r["seed"] == 0 else None
+        two = c["stage"] == 2
+        first = c["epoch"][c["stage"] == 1]
+        offset = first[-1] if len(first) else 0.0
+        x = np.where(two, c["epoch"] + offset, c["epoch"])
+        val_ax.plot(c["epoch"][two], c["validation_pa_mpjpe"][two], color=colour, lw=1,
+                    label=label)  # fmt: skip
+        if r["best_epoch"] is not None:
+            i = r["best_epoch"] - 1
+            val_ax.plot(c["epoch"][two][i], c["validation_pa_mpjpe"][two][i], "o",
+                        color=colour, ms=3)  # fmt: skip
+        loss_ax.plot(x, c["train_loss"], color=colour, lw=1)
+        clip_ax.plot(x, 100 * c["clipped"], color=colour, lw=1)
+    val_ax.set(xlabel="stage-2 epoch", ylabel="validation θ-only PA-MPJPE (mm)",
+               title="the stopping criterion")  # fmt: skip
+    loss_ax.set(xlabel="epoch (stage 1, then 2)", ylabel="training loss", yscale="log",
+                title="training loss (per-frame average)")  # fmt: skip
+    clip_ax.set(xlabel="epoch (stage 1, then 2)", ylabel="% of steps clipped",
+                title=f"steps the norm-{clip:g} clip shortened")  # fmt: skip
+    val_ax.legend(fontsize=7, ncol=2)
+    return fig
+
+
+def _register_curves():
+    for dataset in ("synthetic", "cmu"):
+        fid = f"predictor_curves_{dataset}"
+
+        def draw(ctx: FigureContext, dataset=dataset) -> Figure:
+            return curves_figure(ctx, dataset)
+
+        draw.__name__ = fid
+        draw.__qualname__ = fid
+        globals()[fid] = register(fid, title=f"Learning curves of the predictor ({dataset})")(draw)
+
+
+_register_curves()
 
 
 # --- Figure 4 and the read attention -----------------------------------------------------

@@ -44,6 +44,7 @@ class Variant:
     agnostic: bool = False
     k: int = 3
     action_loss: bool = True
+    residual: bool = False
 
     def config(self, preset: str, num_classes: int) -> M.PredictorConfig:
         return dataclasses.replace(
@@ -54,6 +55,7 @@ class Variant:
             onehot=self.onehot,
             temporal=self.temporal,
             num_classes=num_classes if self.onehot else 0,
+            theta_residual=self.residual,
         )
 
 
@@ -70,6 +72,7 @@ VARIANTS: dict[str, Variant] = {
     "k2": Variant("K = 2", k=2),
     "k4": Variant("K = 4", k=4),
     "k5": Variant("K = 5", k=5),
+    "residual": Variant("Ours, θ as a residual", residual=True),
 }
 BASELINES = {"oracle": "Oracle", "constant": "Constant", "nearest": "Nearest Neighbor"}
 
@@ -97,7 +100,19 @@ TABLES: dict[str, list[tuple[str, str]]] = {
         ("k4", "k4"),
         ("k5", "k5"),
     ],
+    # the kit's own question: decode θ itself (the paper) or its change since the present
+    "decoding": [("full", "full"), ("residual", "residual")],
 }
+# variants that appear in Tables 3-5 only train the first two seeds: to keep a chapter's
+# retrain within its time budget (Tables 1-2, 6 and the decoding table keep all three)
+TWO_SEEDS = frozenset({"onehot", "agnostic", "short_only", "k2", "k4", "k5"})
+
+
+def seeds_of(name: str, seeds=SEEDS) -> tuple[int, ...]:
+    """The seeds variant ``name`` is trained with."""
+    return tuple(seeds)[:2] if name in TWO_SEEDS else tuple(seeds)
+
+
 TABLE6_ROWS = ("ground_truth", "recogniser", *(f"level_{round(100 * x)}" for x in LEVELS))
 
 
@@ -298,6 +313,9 @@ def run(
             "model": T.predictor_to_arrays(trained.model),
             "history": {str(k): np.asarray(v, np.float32) for k, v in trained.history.items()},
             "steps": list(trained.steps),
+            "curves": {k: np.asarray(v, np.float64) for k, v in trained.curves.items()},
+            "converged": -1 if trained.converged is None else int(trained.converged),
+            "best_epoch": -1 if trained.best_epoch is None else int(trained.best_epoch),
         }
         if name == "full":
             table6 = {"ground_truth": scores(test.label, dtw=False), "recogniser": result["scores"]}

@@ -1,9 +1,11 @@
 """The predictor's losses (Eq. 6-10) and what they read: the bank as arrays, batches of
 windows, and the frozen pieces (joint basis, bank, pose prior, skeleton classifier).
 
-**Losses** (:func:`loss_terms`), each a squared norm over its dimensions summed over the
-frames 2…T, as Eq. 7-9 write it, and averaged over windows; weighted by
-:class:`~actionkit.predict.train.TrainConfig`'s ``weights``:
+**Losses** (:func:`loss_terms`), each a squared norm summed over its dimensions and over
+the frames 2…T, as Eq. 7-9 write them, summed over windows and divided by one shared
+constant, the number of (window, frame) pairs scored: Eq. 6's terms keep the paper's equal
+weights and every term is a per-frame average, so a gradient clip binds on outliers
+only. Weighted by :class:`~actionkit.predict.train.TrainConfig`'s ``weights``:
 
 - ``parameter`` (Eq. 7): θ, β, Π against the truth;
 - ``latent`` (Eq. 8): each predicted latent ``B̂_t`` against the encoding of the
@@ -17,7 +19,16 @@ frames 2…T, as Eq. 7-9 write it, and averaged over windows; weighted by
   (:class:`~actionkit.estimate.prior.PosePrior`, its negative log-likelihood);
 - ``shape``: ``‖β̂‖²``; ``shape_consistency``: ``‖β̂_t - β̂_{t-1}‖²``;
 - ``action`` (``L_action``): ``KL(C ‖ Ĉ)`` between a frozen skeleton classifier's class
-  probabilities on the true and the predicted 3D joints of the future frames.
+  probabilities on the true and the predicted 3D joints of the future frames (one value
+  per window, averaged over windows: it weighs as much as one frame of the other terms).
+
+**The heading frame.** The bank's items are turned about the vertical so that their first
+frame faces +Z (:mod:`actionkit.memory.dynamics`); the predictor sees each window turned
+the same way, by the turn that makes its *last observed* frame face +Z
+(:func:`in_heading_frame`), so its queries and the bank's keys agree on the root's three
+values. θ's losses are taken in that frame; the 2D keypoints are compared after turning
+the predicted joints back, and :func:`~actionkit.predict.train.predict` returns world-frame
+poses.
 """
 
 from __future__ import annotations
@@ -29,6 +40,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ..body.rotations import axis_angle_to_matrix, matrix_to_axis_angle
 from ..estimate.train import JointBasis, pose_joints
 from . import model as M
 from .data import OBSERVED, Windows
@@ -135,11 +147,10 @@ def make_batch(windows: Windows, index, *, memory=None, label=None) -> Batch:
     )
 
 
-def _over_frames(x):
-    """``[B, T, ...]`` per-frame values -> the sum over frames (Eq. 7-9 sum over t), averaged
-    over windows and over any trailing axis."""
-    x = jnp.sum(x, axis=1)
-    return jnp.mean(x)
+def _per_frame(x, count):
+    """``[B, T, ...]`` per-frame values -> their sum over everything, divided by ``count``
+    (the shared constant: windows x frames scored)."""
+    return jnp.sum(x) / count
 
 
 def _sq(x):
@@ -152,6 +163,45 @@ def _joints(basis: JointBasis, pose, betas):
 
 def _project(joints, camera):
     return camera[..., None, :1] * (joints[..., :2] + camera[..., None, 1:])
+
+
+def facing_turn(root):
+    """``[..., 3, 3]`` root rotations -> ``[..., 3, 3]`` the turns about the vertical (Y)
+    axis that make each face +Z: its yaw undone, tilt and roll kept. The turn the bank's
+    items get (:func:`actionkit.memory.dynamics.cut_items`; a test checks they agree)."""
+    forward = root[..., :, 2]  # where the body's +Z points
+    yaw = jnp.arctan2(forward[..., 0], forward[..., 2])
+    c, s = jnp.cos(yaw), jnp.sin(yaw)
+    o, i = jnp.zeros_like(c), jnp.ones_like(c)
+    return jnp.stack([jnp.stack([c, o, -s], -1), jnp.stack([o, i, o], -1),
+                      jnp.stack([s, o, c], -1)], -2)  # fmt: skip
+
+
+def heading_turns(obs_pose):
+    """``obs_pose [B, T_obs, 72]`` -> ``[B, 3, 3]``: the turn about the vertical that makes
+    each window's last observed frame face +Z (what the bank's items are turned by)."""
+    return facing_turn(axis_angle_to_matrix(obs_pose[:, -1, :3]))
+
+
+def turn_roots(pose, turn):
+    """``pose [B, T, 72]`` with each root rotation ``R`` replaced by ``turn[b] @ R``
+    (principal-branch axis-angle; other joints unchanged)."""
+    root = jnp.einsum("bij,btjk->btik", turn, axis_angle_to_matrix(pose[..., :3]))
+    return jnp.concatenate([matrix_to_axis_angle(root), pose[..., 3:]], axis=-1)
+
+
+def unturn_joints(joints, turn):
+    """Joints ``[B, T, J, 3]`` of poses turned by ``turn`` -> the joints of the unturned
+    poses: the root joint does not move with the root's rotation, the rest turn about it."""
+    root = joints[..., :1, :]
+    return root + jnp.einsum("bji,btkj->btki", turn, joints - root)
+
+
+def in_heading_frame(batch: Batch) -> tuple[Batch, jax.Array]:
+    """``(batch with every θ turned by heading_turns, the turns [B, 3, 3])``."""
+    turn = jax.lax.stop_gradient(heading_turns(batch.obs_pose))
+    turned = {k: turn_roots(getattr(batch, k), turn) for k in ("obs_pose", "est_pose", "pose")}
+    return batch._replace(**turned), turn
 
 
 class Frozen(NamedTuple):
@@ -180,15 +230,19 @@ def loss_terms(
 ) -> dict:
     """The weighted-sum's terms (see the module docstring), each a scalar."""
     memory = row_memory(frozen.bank, batch.memory) if model.config.uses_bank else None
+    batch, turn = in_heading_frame(batch)
+    n_win = batch.pose.shape[0]
     if stage == 1:
         pose, betas, camera = model.autoencode(
             batch.est_pose, batch.est_betas, batch.est_camera, memory, batch.label
         )
+        count = n_win * batch.pose.shape[1]
         return {
-            "parameter": _over_frames(
+            "parameter": _per_frame(
                 _sq(pose - batch.pose)
                 + _sq(betas - batch.betas[:, None])
-                + _sq(camera - batch.camera)
+                + _sq(camera - batch.camera),
+                count,
             )
         }
     future = batch.pose.shape[1] - OBSERVED
@@ -196,9 +250,11 @@ def loss_terms(
         batch.obs_pose, batch.obs_betas, batch.obs_camera, memory, batch.label, future=future
     )
     sl = slice(1, None)  # frames 2 … T
+    count = n_win * (batch.pose.shape[1] - 1)
+    per_frame = lambda x: _per_frame(x, count)  # noqa: E731
     true_betas = batch.betas[:, None]
     terms = {
-        "parameter": _over_frames(
+        "parameter": per_frame(
             _sq(out.pose - batch.pose[:, sl])
             + _sq(out.betas - true_betas)
             + _sq(out.camera - batch.camera[:, sl])
@@ -207,27 +263,27 @@ def loss_terms(
     targets = jax.lax.stop_gradient(
         model.encode(batch.est_pose[:, sl], batch.est_betas[:, sl], batch.est_camera[:, sl])
     )
-    terms["latent"] = sum(
-        _over_frames(jnp.mean(jnp.square(p - t), -1)) for p, t in zip(out.latents, targets)
-    )
-    joints = _joints(frozen.basis, out.pose, out.betas)  # [B, T-1, 24, 3]
+    terms["latent"] = per_frame(sum(_sq(p - t) for p, t in zip(out.latents, targets)))
+    joints = _joints(frozen.basis, out.pose, out.betas)  # [B, T-1, 24, 3], heading frame
     truth = jax.lax.stop_gradient(
         _joints(frozen.basis, batch.pose[:, sl], jnp.broadcast_to(true_betas, out.betas.shape))
     )
     rel = lambda j: j - j[..., :1, :]  # noqa: E731
-    terms["joints3d"] = _over_frames(jnp.sum(_sq(rel(joints) - rel(truth)), -1))
+    terms["joints3d"] = per_frame(jnp.sum(_sq(rel(joints) - rel(truth)), -1))
     vis = batch.visibility[:, sl]
-    terms["joints2d"] = _over_frames(
-        jnp.sum(vis * _sq(_project(joints, out.camera) - batch.keypoints2d[:, sl]), -1)
+    world = unturn_joints(joints, turn)  # the keypoints were seen in the world's frame
+    terms["joints2d"] = per_frame(
+        jnp.sum(vis * _sq(_project(world, out.camera) - batch.keypoints2d[:, sl]), -1)
     )
-    terms["pose_prior"] = _over_frames(frozen.prior.nll(out.pose))
-    terms["shape"] = _over_frames(_sq(out.betas))
-    terms["shape_consistency"] = _over_frames(_sq(out.betas[:, 1:] - out.betas[:, :-1]))
+    terms["pose_prior"] = per_frame(frozen.prior.nll(out.pose))
+    terms["shape"] = per_frame(_sq(out.betas))
+    terms["shape_consistency"] = per_frame(_sq(out.betas[:, 1:] - out.betas[:, :-1]))
     if classifier_def is not None:
         from .classifiers import skeleton_log_probs
 
         # the classifier reads mean-shape joints (beta = 0), as it was trained: with one
-        # subject per class, bone lengths would name the class
+        # subject per class, bone lengths would name the class; its features are
+        # heading-aligned, so the turn does not change them
         fut = slice(-future, None)
         zero = jnp.zeros_like(out.betas[:, fut])
         true_future = batch.pose[:, sl][:, fut]

@@ -61,6 +61,10 @@ class PredictorConfig:
       temporal: ``"lstm"`` (Sun et al.) or ``"conv"`` (the PHD-style baseline).
       conv_layers: causal convolution layers (kernel 3) of the ``"conv"`` model.
       num_classes: size of the one-hot label (0 unless ``onehot``).
+      theta_residual: predict θ as the last observed estimate plus the decoded change since
+        that frame, ``θ̂_t = θ_T + D(B̂_t) - D(B̂_T)`` (the kit's option; Sun et al. decode
+        θ itself). The present is then reproduced exactly and an error in where the
+        decoder puts the body cancels; stage 1 is unchanged (the decoder decodes poses).
     """
 
     theta_width: int = 128
@@ -74,6 +78,7 @@ class PredictorConfig:
     temporal: str = "lstm"
     conv_layers: int = 3
     num_classes: int = 0
+    theta_residual: bool = False
 
     def __post_init__(self):
         for name in ("theta_width", "beta_width", "camera_width", "key_width", "conv_layers"):
@@ -471,6 +476,12 @@ class Predictor(nnx.Module):
         pose_hat, betas_hat, cam_hat, dec_read = self.decode(
             latents, memory, onehot, start=observed[0][:, 0]
         )
+        if c.theta_residual:
+            # the decoded change since the last observed frame, added to its estimate:
+            # frame T_obs (output t_obs - 2, as outputs start at frame 2) is then the
+            # observation itself
+            at_last = pose_hat[:, t_obs - 2 : t_obs - 1]
+            pose_hat = pose[:, -1:] + (pose_hat - at_last)
         return Output(pose_hat, betas_hat, cam_hat, latents, {**read, **dec_read})
 
 

@@ -10,7 +10,16 @@ import dataclasses
 
 import numpy as np
 
-from .experiments import BASELINES, SEEDS, TABLES, VARIANTS, baseline_scores, context, run
+from .experiments import (
+    BASELINES,
+    SEEDS,
+    TABLES,
+    VARIANTS,
+    baseline_scores,
+    context,
+    run,
+    seeds_of,
+)
 
 
 def _records(table, method, dataset, seed, scores, *, dtw_too: bool, config_hash: str):
@@ -44,12 +53,13 @@ def runs_needed(dataset: str) -> list[str]:
 def table_records(
     dataset: str, preset: str = "default", seeds=SEEDS, *, cache=None, progress: bool = False
 ) -> dict[str, list[dict]]:
-    """``{table: records}`` for Tables 1-6 on ``dataset``, training what the cache lacks."""
+    """``{table: records}`` for Tables 1-6 and the decoding table on ``dataset``, training
+    what the cache lacks."""
     from .tables import config_hash
 
     records = {t: [] for t in (*TABLES, "table6")}
     base = baseline_scores(dataset, preset, cache=cache, progress=progress)
-    jobs = [(s, v) for s in seeds for v in runs_needed(dataset)]
+    jobs = [(s, v) for s in seeds for v in runs_needed(dataset) if s in seeds_of(v, seeds)]
     bar = None
     if progress:
         from tqdm.auto import tqdm
@@ -82,7 +92,7 @@ def table_records(
                     config_hash=h,
                 )
                 continue
-            for seed in seeds:
+            for seed in seeds_of(source, seeds):
                 r = results[(seed, source)]
                 h = config_hash({"variant": dataclasses.asdict(VARIANTS[source]), "preset": preset})
                 records[table] += _records(
@@ -109,3 +119,24 @@ def recogniser_accuracy(dataset: str, seed: int, preset: str = "default", *, cac
 
     ctx = context(dataset, seed, preset, cache=cache)
     return float(accuracy(ctx["probs"]["test"], ctx["windows"]["test"].label))
+
+
+def run_summaries(
+    dataset: str, preset: str = "default", seeds=SEEDS, *, cache=None, progress: bool = False
+) -> list[dict]:
+    """Every run's steps, convergence and curves (:mod:`actionkit.curves`' run layout),
+    training what the cache lacks."""
+    out = []
+    for name in runs_needed(dataset):
+        for seed in seeds_of(name, seeds):
+            r = run(dataset, seed, name, preset, cache=cache, progress=progress)
+            converged, best = int(r["converged"]), int(r["best_epoch"])
+            out.append({
+                "method": name,
+                "seed": int(seed),
+                "steps": [int(s) for s in np.asarray(r["steps"]).reshape(-1)],
+                "converged": None if converged < 0 else bool(converged),
+                "best_epoch": None if best < 0 else best,
+                "curves": {k: np.asarray(v, np.float64) for k, v in r["curves"].items()},
+            })  # fmt: skip
+    return out

@@ -1,15 +1,27 @@
 """Training the predictor (:mod:`actionkit.predict.model`): the losses of Eq. 6-10, the
-two-stage optimisation, data parallelism, prediction and files.
+two-stage optimisation, when to stop, data parallelism and prediction (files:
+:mod:`actionkit.predict.files`, re-exported here).
 
 **Losses**: :mod:`actionkit.predict.losses` (re-exported here).
 
 **Two stages** (§3.2): stage 1 trains the encoders and decoders alone (no temporal
 model) on ``parameter``, autoencoding the regressor's estimate of every frame into the
-truth; stage 2 trains everything on the sum. SGD with Nesterov momentum 0.9, learning
-rate 0.01 (stage 2: 0.001 after 12 of its 30 epochs); a preset scales the paper's 6 + 30
-epochs by one factor (:attr:`TrainConfig.epoch_scale`). Gradients are clipped to a
-global norm (the kit's addition: plain SGD at 0.01 on an LSTM otherwise diverges on
-some seeds).
+truth, for 6 epochs; stage 2 trains everything on the sum. SGD with Nesterov momentum 0.9,
+learning rate 0.01, 0.001 after 12 full stage-2 epochs (the paper's). Gradients are clipped
+to a global norm of 10 per branch (the kit's addition). With Eq. 6's equal weights the
+latent term (Eq. 8, summed over ~130 unit-variance latent dimensions) is most of the loss,
+and stage-2 gradient norms are ~40-400 (median ~70 on the synthetic data, measured): SGD at
+the paper's rate with the clip at 200 diverged (loss 126 -> 14,700 in 17 epochs), so the
+clip binds on nearly every stage-2 step and stage 2 is SGD with a fixed step length; each
+run records the share of steps it clipped (:data:`CURVES`).
+
+**When to stop** (:class:`TrainConfig`): the paper trains 30 stage-2 epochs. The kit stops
+on the validation split instead: after every stage-2 epoch it scores the θ-only PA-MPJPE
+(the predicted θ with the *true* β, so β's partly irreducible error cannot drive the choice)
+of up to :data:`VALIDATION_WINDOWS` validation windows, keeps the parameters of the best
+epoch, and stops once ``patience`` epochs after the rate drop have not improved the best by
+``min_improvement``; the cap, ``max_epochs``, is three times the paper's 30. A run that hits
+it has not converged (:attr:`Trained.converged`). ``tiny`` (nbval) trains fixed epochs.
 
 **Data parallel.** :func:`train_predictor` places each batch split over the leading
 axis across ``jax.local_devices()`` (a one-axis :class:`jax.sharding.Mesh`) and the
@@ -21,8 +33,6 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-from collections.abc import Mapping
-from pathlib import Path
 from typing import NamedTuple
 
 import jax
@@ -31,9 +41,17 @@ import numpy as np
 import optax
 from flax import nnx
 
-from ..nnx_files import merge_checked, state_arrays
 from . import model as M
 from .data import Windows
+from .files import (  # noqa: F401 - the files API, re-exported
+    FORMAT,
+    PredictorFormatError,
+    config_to_json,
+    load_predictor,
+    predictor_from_arrays,
+    predictor_to_arrays,
+    save_predictor,
+)
 from .losses import (  # noqa: F401 - the training API, re-exported
     BankArrays,
     Batch,
@@ -49,12 +67,12 @@ from .losses import (  # noqa: F401 - the training API, re-exported
     total_loss,
 )
 
-FORMAT = "actionkit-predictor-v1"
 VALIDATION_WINDOWS = 128  # validation windows scored after every epoch (model selection)
+# Eq. 6's terms weigh equally (the paper's); the prior and action terms are the kit's
 WEIGHTS = {
     "parameter": 1.0,
-    "latent": 0.05,
-    "joints3d": 10.0,
+    "latent": 1.0,
+    "joints3d": 1.0,
     "joints2d": 1.0,
     "pose_prior": 1e-4,
     "shape": 1e-2,
@@ -69,16 +87,27 @@ class TrainConfig:
 
     Attributes:
       batch_size: windows per step (a multiple of the device count).
-      epoch_scale: the paper's 6 + 30 epochs (rate drop after 12) times this.
+      stage1_epochs: epochs of stage 1 (the paper's 6).
+      max_epochs: the cap on stage 2's epochs (three times the paper's 30), or, without
+        ``early_stop``, the epochs it trains.
+      drop_epoch: stage-2 epochs at the first rate, 12 (the paper's).
+      early_stop: stop stage 2 on the validation criterion (module docstring).
+      patience: epochs after the drop without a ``min_improvement`` (relative) gain of
+        the best validation θ-only PA-MPJPE before stage 2 stops.
       learning_rate, late_learning_rate: 0.01 and 0.001 (the paper's).
       momentum: Nesterov momentum (0.9).
       clip_norm: gradient norm clip, per branch (θ with the bank's maps, β, Π).
       action_loss: add ``L_action`` (needs a skeleton classifier).
-      weights: the loss weights (see the module docstring).
+      weights: the loss weights (see :mod:`actionkit.predict.losses`).
     """
 
     batch_size: int = 64
-    epoch_scale: float = 0.5
+    stage1_epochs: float = 6.0
+    max_epochs: float = 90.0
+    drop_epoch: float = 12.0
+    early_stop: bool = True
+    patience: int = 5
+    min_improvement: float = 0.005
     learning_rate: float = 0.01
     late_learning_rate: float = 0.001
     momentum: float = 0.9
@@ -89,23 +118,41 @@ class TrainConfig:
     def __post_init__(self):
         if not isinstance(self.batch_size, int) or self.batch_size < 1:
             raise ValueError(f"batch_size: expected a positive int, got {self.batch_size!r}")
-        if not self.epoch_scale > 0:
-            raise ValueError(f"epoch_scale: expected > 0, got {self.epoch_scale!r}")
+        for name in ("stage1_epochs", "max_epochs", "drop_epoch"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name}: expected > 0, got {getattr(self, name)!r}")
+        if not isinstance(self.patience, int) or self.patience < 1:
+            raise ValueError(f"patience: expected a positive int, got {self.patience!r}")
+        unknown = set(self.weight) - set(WEIGHTS)
+        if unknown:
+            raise ValueError(
+                f"weights: expected keys among {sorted(WEIGHTS)}, got {sorted(unknown)}"
+            )
 
     @property
     def weight(self) -> dict:
         return dict(self.weights)
 
-    def epochs(self) -> tuple[float, float, float]:
-        """(stage 1, stage 2, stage 2's rate drop) in epochs."""
-        return 6 * self.epoch_scale, 30 * self.epoch_scale, 12 * self.epoch_scale
-
 
 TRAIN_PRESETS = {
-    "tiny": TrainConfig(batch_size=16, epoch_scale=0.05),
-    "default": TrainConfig(batch_size=64, epoch_scale=0.1),
-    "full": TrainConfig(batch_size=256, epoch_scale=1.0),
+    # tiny: a few hundred steps for nbval, fixed (0.3 + 1.5 epochs, the drop after 0.6)
+    "tiny": TrainConfig(batch_size=16, stage1_epochs=0.3, max_epochs=1.5, drop_epoch=0.6,
+                        early_stop=False),  # fmt: skip
+    "default": TrainConfig(batch_size=64),
+    "full": TrainConfig(batch_size=256),
 }
+
+
+def should_stop(errors, *, drop_epoch: float, patience: int, min_improvement: float) -> bool:
+    """The stopping rule on the validation errors of stage-2 epochs 1…E (``errors``):
+    True once ``patience`` epochs, all after the rate drop, passed without an epoch that
+    beat the best before it by the relative ``min_improvement``."""
+    errors = [float(e) for e in errors]
+    best, since = np.inf, 0
+    for e in errors:
+        since = 0 if e < best * (1 - min_improvement) else since + 1
+        best = min(best, e)
+    return since >= patience and len(errors) - patience >= drop_epoch
 
 
 # --- the step -----------------------------------------------------------------------------
@@ -124,7 +171,7 @@ def make_optimizer(config: TrainConfig, stage: int, steps_per_epoch: int):
     if stage == 1:
         rate = config.learning_rate
     else:
-        drop = max(1, round(config.epochs()[2] * steps_per_epoch))
+        drop = max(1, round(config.drop_epoch * steps_per_epoch))
         rate = optax.piecewise_constant_schedule(
             config.learning_rate, {drop: config.late_learning_rate / config.learning_rate}
         )
@@ -186,7 +233,17 @@ def local_step(
     grads, value, terms = jax.lax.pmean((grads, value, terms), AXIS)
     updates, opt_state = tx.update(grads, state.opt_state, state.params)
     params = optax.apply_updates(state.params, updates)
-    return TrainState(params, rest, opt_state), {**terms, "loss": value}
+    norm = branch_norms(grads)
+    return TrainState(params, rest, opt_state), {**terms, "loss": value, "grad_norm": norm}
+
+
+def branch_norms(grads):
+    """The largest of the branches' gradient norms (what the per-branch clip compares)."""
+    squares = dict.fromkeys(BRANCHES, 0.0)
+    labels = branch_labels(grads)
+    for g, b in zip(jax.tree.leaves(grads), jax.tree.leaves(labels)):
+        squares[b] = squares[b] + jnp.sum(jnp.square(g))
+    return jnp.sqrt(jnp.max(jnp.stack([jnp.asarray(v) for v in squares.values()])))
 
 
 @functools.partial(
@@ -331,16 +388,70 @@ def replicate(tree):
 
 @dataclasses.dataclass
 class Trained:
-    """A trained predictor and how it got there."""
+    """A trained predictor and how it got there.
+
+    Attributes:
+      history: stage (1, 2) -> per-step training losses; ``"grad_norm"`` -> per step the
+        largest branch gradient norm (before the clip), stage 1's then stage 2's.
+      steps: steps taken in stage 1 and stage 2.
+      curves: one point per epoch (:data:`CURVES`; NaN where not measured).
+      converged: stage 2 stopped on its criterion before the cap (``None``: trained
+        fixed epochs, or nothing to validate on).
+      best_epoch: the stage-2 epoch whose parameters were kept (``None``: the last).
+    """
 
     model: M.Predictor
-    history: dict  # stage -> list of per-step losses
+    history: dict
     steps: tuple[int, int]
+    curves: dict = dataclasses.field(default_factory=dict)
+    converged: bool | None = None
+    best_epoch: int | None = None
+
+
+CURVES = {
+    "stage": "1 or 2",
+    "epoch": "epochs of that stage done (the last may be partial)",
+    "step": "steps of both stages done",
+    "train_loss": "mean training loss over the epoch's steps",
+    "clipped": "share of the epoch's steps whose gradient the clip shortened",
+    "learning_rate": "the rate at the epoch's last step",
+    "validation_loss": "total loss on the validation windows (stage 2)",
+    "validation_pa_mpjpe": "theta-only PA-MPJPE (mm) of the 30 future frames, validation",
+}
 
 
 def _check_key(key) -> None:
     if not (isinstance(key, jax.Array) and jnp.issubdtype(key.dtype, jax.dtypes.prng_key)):
         raise ValueError(f"key: expected a jax.random.key, got {type(key).__name__}")
+
+
+def _start_decoders(model: M.Predictor, windows: Windows) -> None:
+    """Decoders start at the training targets' mean frame (in the heading frame): the kit's
+    addition, so that the first steps learn the motion rather than where the average body
+    is."""
+    from .losses import heading_turns, turn_roots
+
+    turn = heading_turns(jnp.asarray(windows.obs_pose))
+    pose = turn_roots(jnp.asarray(windows.pose), turn)
+    for branch, mean in (
+        (model.theta, pose.mean((0, 1))),
+        (model.beta, windows.betas.mean(0)),
+        (model.camera, windows.camera.mean((0, 1))),
+    ):
+        branch.decoder.out.bias[...] = jnp.asarray(mean, jnp.float32)
+
+
+def validation_error(model, windows: Windows, bank, memory, basis) -> float:
+    """θ-only PA-MPJPE (mm) of ``windows``' 30 future frames: the predicted θ with the true
+    β (and camera), mean over windows and frames."""
+    from ..body.makehuman.build import load_body
+    from .data import FUTURE
+    from .evaluate import score_windows
+
+    pose, _, camera = predict(model, windows, bank, memory=memory)
+    betas = np.repeat(np.asarray(windows.betas, np.float32)[:, None], FUTURE, axis=1)
+    scores = score_windows(load_body(), pose, betas, camera, windows, basis=basis)
+    return float(np.nanmean(scores["pa_mpjpe"]))
 
 
 def train_predictor(
@@ -365,102 +476,117 @@ def train_predictor(
       classifier_def: the skeleton classifier's graph definition (the action loss).
       label, memory: ``[N]`` per-window one-hot labels / bank rows (default: the true
         labels; an agnostic bank's row 0 is picked by :func:`memory_index`).
-      validation: windows of the validation split; after every stage-2 epoch the loss
-        on (up to :data:`VALIDATION_WINDOWS` of) them is measured and the parameters
-        with the lowest are kept: model selection sees the validation split only.
+      validation: windows of the validation split: after every stage-2 epoch the θ-only
+        PA-MPJPE of (up to :data:`VALIDATION_WINDOWS` of) them is measured, the best
+        epoch's parameters are kept and the stopping rule reads them (module docstring):
+        model selection sees the validation split only.
     """
     _check_key(key)
     if train.action_loss and classifier_def is None:
         raise ValueError("classifier_def: expected the skeleton classifier for action_loss=True")
     k_init, k_data = jax.random.split(key)
     model = M.init_predictor(config, k_init, batch_axis=AXIS)
-    # the decoders start at the training targets' mean frame: the kit's addition, so that
-    # a few hundred toy steps learn the motion rather than where the average body is
-    for branch, mean in (
-        (model.theta, windows.pose.mean((0, 1))),
-        (model.beta, windows.betas.mean(0)),
-        (model.camera, windows.camera.mean((0, 1))),
-    ):
-        branch.decoder.out.bias[...] = jnp.asarray(mean, jnp.float32)
+    _start_decoders(model, windows)
     graphdef, params, rest = nnx.split(model, nnx.Param, ...)
     n = len(windows)
     bs = train.batch_size
     per_epoch = max(1, n // bs)
-    e1, e2, _ = train.epochs()
-    steps = (max(1, round(e1 * per_epoch)), max(1, round(e2 * per_epoch)))
+    budget = (max(1, round(train.stage1_epochs * per_epoch)),
+              max(1, round(train.max_epochs * per_epoch)))  # fmt: skip
     weights = tuple(sorted(train.weight.items()))
+    host_bank = frozen.bank
     frozen = replicate(prepared(frozen))
-    history = {1: [], 2: [], "validation": []}
+    history = {1: [], 2: [], "grad_norm": []}
+    curves = {k: [] for k in CURVES}
     bar = None
     if progress:
         from tqdm.auto import tqdm
 
-        bar = tqdm(total=sum(steps), desc=desc, leave=False, unit="step")
+        # the cap is an upper bound: stage 2 usually stops well before it
+        bar = tqdm(total=sum(budget), desc=desc, leave=False, unit="step")
     order_key = k_data
-    val_batch, best = None, (np.inf, None, None)
+    val, val_batch, best = None, None, (np.inf, None, None, None)
     if validation is not None and len(validation):
-        take = np.arange(min(len(validation), VALIDATION_WINDOWS))
-        take = np.resize(take, VALIDATION_WINDOWS)  # one compiled shape
-        val_memory = None if memory is None else memory_index_like(memory, validation)
-        val_batch = replicate(
-            jax.tree.map(jnp.asarray, make_batch(validation, take, memory=val_memory))
-        )
-    for stage, count in ((1, steps[0]), (2, steps[1])):
+        val = validation.subset(np.arange(min(len(validation), VALIDATION_WINDOWS)))
+        val_rows = (memory_index(host_bank, val.label) if memory is None
+                    else memory_index_like(memory, val))  # fmt: skip
+        pad = np.resize(np.arange(len(val)), VALIDATION_WINDOWS)  # one compiled shape
+        val_batch = replicate(jax.tree.map(jnp.asarray, make_batch(val, pad, memory=val_rows)))
+    converged, total_steps = None, 0
+    for stage, count in ((1, budget[0]), (2, budget[1])):
         tx = make_optimizer(train, stage, per_epoch)
+        rate = (lambda i: train.learning_rate) if stage == 1 else (  # noqa: E731
+            lambda i: train.learning_rate if i < round(train.drop_epoch * per_epoch)
+            else train.late_learning_rate)  # fmt: skip
         state = replicate(TrainState(params, rest, tx.init(params)))
         cdef = classifier_def if (stage == 2 and train.action_loss) else None
-        done = 0
+        done, errors = 0, []
         chunk = chunk_size(per_epoch)
         while done < count:
             order_key, k = jax.random.split(order_key)
             perm = np.asarray(jax.random.permutation(k, n))
             todo = min(per_epoch, count - done)
+            losses, norms = [], []
             for a in range(0, todo, chunk):
                 take = min(chunk, todo - a)
                 rows = perm[(a + np.minimum(np.arange(chunk), take - 1))[:, None] * bs
                             + np.arange(bs)[None]]  # fmt: skip
                 batches = stack_batches(windows, rows, memory=memory, label=label)
                 state, terms = train_steps(
-                    state,
-                    batches,
-                    np.arange(chunk) < take,
-                    frozen,
-                    graphdef=graphdef,
-                    tx=tx,
-                    weights=weights,
-                    stage=stage,
-                    classifier_def=cdef,
-                )
-                history[stage].extend(np.asarray(terms["loss"])[:take])
+                    state, batches, np.arange(chunk) < take, frozen,
+                    graphdef=graphdef, tx=tx, weights=weights, stage=stage, classifier_def=cdef,
+                )  # fmt: skip
+                losses.extend(np.asarray(terms["loss"])[:take])
+                norms.extend(np.asarray(terms["grad_norm"])[:take])
                 if bar is not None:
                     bar.update(take)
             done += todo
-            if stage == 2 and val_batch is not None:
-                val = float(
-                    eval_terms(
-                        state,
-                        val_batch,
-                        frozen,
-                        graphdef=graphdef,
-                        weights=weights,
-                        stage=2,
-                        classifier_def=cdef,
-                    )["loss"]
-                )
-                history["validation"].append(val)
-                if val < best[0]:
-                    best = (
-                        val,
-                        jax.tree.map(jnp.copy, state.params),
-                        jax.tree.map(jnp.copy, state.rest),
-                    )
+            total_steps += todo
+            history[stage].extend(losses)
+            history["grad_norm"].extend(norms)
+            point = {
+                "stage": stage, "epoch": done / per_epoch, "step": total_steps,
+                "train_loss": float(np.mean(losses)),
+                "clipped": float(np.mean(np.asarray(norms) > train.clip_norm)),
+                "learning_rate": rate(done - 1),
+                "validation_loss": np.nan, "validation_pa_mpjpe": np.nan,
+            }  # fmt: skip
+            if stage == 2 and val is not None:
+                point["validation_loss"] = float(eval_terms(
+                    state, val_batch, frozen, graphdef=graphdef, weights=weights, stage=2,
+                    classifier_def=cdef,
+                )["loss"])  # fmt: skip
+                current = nnx.merge(graphdef, state.params, state.rest)
+                err = validation_error(current, val, host_bank if config.uses_bank else None,
+                                       val_rows, frozen.basis)  # fmt: skip
+                point["validation_pa_mpjpe"] = err
+                errors.append(err)
+                if err < best[0]:
+                    best = (err, jax.tree.map(jnp.copy, state.params),
+                            jax.tree.map(jnp.copy, state.rest), len(errors))  # fmt: skip
+            for k, v in point.items():
+                curves[k].append(v)
+            if stage == 2 and train.early_stop and errors and should_stop(
+                errors, drop_epoch=train.drop_epoch, patience=train.patience,
+                min_improvement=train.min_improvement,
+            ):  # fmt: skip
+                converged = True
+                break
+        else:
+            if stage == 2 and train.early_stop and val is not None:
+                converged = False  # the cap stopped it
         params, rest = state.params, state.rest
-    if best[1] is not None:
-        params, rest = best[1], best[2]
+        if stage == 1:
+            steps1 = done
     if bar is not None:
         bar.close()
+    best_epoch = None
+    if best[1] is not None:
+        params, rest, best_epoch = best[1], best[2], best[3]
     history = {s: [float(v) for v in h] for s, h in history.items()}
-    return Trained(nnx.merge(graphdef, params, rest), history, steps)
+    curves = {k: [float(v) for v in vs] for k, vs in curves.items()}
+    return Trained(nnx.merge(graphdef, params, rest), history, (steps1, done), curves,
+                   converged, best_epoch)  # fmt: skip
 
 
 # --- prediction ------------------------------------------------------------------------------
@@ -468,9 +594,14 @@ def train_predictor(
 
 @functools.partial(jax.jit, static_argnames=("graphdef", "future"))
 def _forward(graphdef, params, rest, obs, memory, label, *, future: int):
+    """The forward pass in each window's heading frame, θ turned back to the world's."""
+    from .losses import heading_turns, turn_roots
+
     model = nnx.merge(graphdef, params, rest, copy=True)
     model.eval()
-    return model(*obs, memory, label, future=future)
+    turn = heading_turns(obs[0])
+    out = model(turn_roots(obs[0], turn), *obs[1:], memory, label, future=future)
+    return out._replace(pose=turn_roots(out.pose, jnp.swapaxes(turn, -1, -2)))
 
 
 def predict(
@@ -526,64 +657,3 @@ def predict(
         keys = reads[0].keys() if reads else ()
         return result, {k: np.concatenate([r[k] for r in reads]) for k in keys}
     return result
-
-
-# --- files --------------------------------------------------------------------------------
-
-
-def config_to_json(config: M.PredictorConfig) -> dict:
-    return dataclasses.asdict(config)
-
-
-def predictor_to_arrays(model: M.Predictor, info: Mapping | None = None) -> dict:
-    """A flat dict of arrays plus a JSON-able ``"header"`` (format, config, info)."""
-    out = {
-        "header": {
-            "format": FORMAT,
-            "config": config_to_json(model.config),
-            "info": dict(info or {}),
-        }
-    }
-    out.update(state_arrays(model))
-    return out
-
-
-class PredictorFormatError(ValueError):
-    """Not a predictor file, or a key missing, extra or of the wrong shape."""
-
-
-def predictor_from_arrays(arrays: Mapping, where: str = "predictor") -> M.Predictor:
-    """The inverse of :func:`predictor_to_arrays`, every array checked."""
-    header = arrays.get("header")
-    if not isinstance(header, Mapping) or header.get("format") != FORMAT:
-        raise PredictorFormatError(f"{where}: not a predictor (no {FORMAT!r} header)")
-    try:
-        config = M.PredictorConfig(**header["config"])
-    except (KeyError, TypeError, ValueError) as err:
-        raise PredictorFormatError(f"{where}: header config: malformed ({err})") from None
-    graphdef, abstract = nnx.split(nnx.eval_shape(lambda: M.Predictor(config, rngs=nnx.Rngs(0))))
-
-    def check(key, a, want):
-        if a.shape != tuple(want.shape) or a.dtype.kind not in "fi" or not np.isfinite(a).all():
-            raise PredictorFormatError(
-                f"{where}: {key}: expected finite {list(want.shape)} "
-                f"numbers, got {a.dtype} {list(a.shape)}"
-            )
-
-    return merge_checked(graphdef, abstract, arrays, check, where=where,
-                         error=PredictorFormatError)  # fmt: skip
-
-
-def save_predictor(model: M.Predictor, path, info: Mapping | None = None) -> Path:
-    """Write ``model`` as ``.npz`` (arrays + JSON header), atomically."""
-    from .._io import save_npz_with_header
-
-    return save_npz_with_header(path, predictor_to_arrays(model, info))
-
-
-def load_predictor(path) -> M.Predictor:
-    """Read a file of :func:`save_predictor` (no pickle; checked)."""
-    from .._io import load_npz_with_header
-
-    arrays = load_npz_with_header(path, error=PredictorFormatError, what="predictor")
-    return predictor_from_arrays(arrays, where=str(path))
