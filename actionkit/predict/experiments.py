@@ -329,11 +329,11 @@ def run(
     from ..body import kinematics
     from ..estimate import prior as prior_module
     from ..estimate import train as estimate_train
-    from . import losses
+    from . import inference, losses
 
-    # the step's own modules and those its loss computes with (joints, prior)
-    code = [M, T, losses, data, evaluate, model, classifiers, kinematics, prior_module,
-            estimate_train]  # fmt: skip
+    # the step's own modules, those its loss computes with (joints, prior) and prediction
+    code = [M, T, losses, inference, data, evaluate, model, classifiers, kinematics,
+            prior_module, estimate_train]  # fmt: skip
     return cache.get_or_compute(f"predictor_run_{dataset}_{name}", settings, compute, code=code)
 
 
