@@ -178,3 +178,30 @@ def load_npz_header(path, *, error: type[Exception], what: str):
     path = Path(path)
     with NpzReader(path, error=error) as npz:
         return _header_json(npz, path, error, what)
+
+
+def write_json(path, doc) -> Path:
+    """``doc`` as strict JSON (no NaN; one space indent), written atomically."""
+    import json
+
+    text = json.dumps(doc, indent=1, allow_nan=False) + "\n"
+    path = Path(path)
+    with atomic_open(path, "w", encoding="utf-8") as fh:
+        fh.write(text)
+    return path
+
+
+def read_json_document(path, schema: str) -> dict:
+    """The JSON object in ``path`` whose ``"schema"`` is ``schema``; a ValueError names the
+    file and what is wrong (not JSON, not an object, another schema)."""
+    import json
+
+    path = Path(path)
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except json.JSONDecodeError as err:
+        raise ValueError(f"{path}: not valid JSON ({err})") from None
+    if not isinstance(doc, dict) or doc.get("schema") != schema:
+        got = doc.get("schema") if isinstance(doc, dict) else type(doc).__name__
+        raise ValueError(f"{path}: schema: expected {schema!r}, got {got!r}")
+    return doc

@@ -12,7 +12,6 @@ measured at that point).
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Iterable, Mapping
 from pathlib import Path
@@ -54,7 +53,7 @@ def _check_run(run, where: str) -> dict:
 
 def write_curves(path, runs: Iterable[Mapping], meta: Mapping, fields: Mapping) -> Path:
     """Write ``runs`` (each thinned to :data:`MOST_POINTS` and checked) atomically."""
-    from ._io import atomic_open
+    from ._io import write_json
 
     out = []
     for k, run in enumerate(runs):
@@ -70,24 +69,16 @@ def write_curves(path, runs: Iterable[Mapping], meta: Mapping, fields: Mapping) 
     if unknown:
         raise ValueError(f"fields: expected a meaning for every curve, missing {sorted(unknown)}")
     doc = {"schema": SCHEMA, "meta": dict(meta), "fields": dict(fields), "runs": out}
-    text = json.dumps(doc, indent=1, allow_nan=False) + "\n"
-    path = Path(path)
-    with atomic_open(path, "w", encoding="utf-8") as fh:
-        fh.write(text)
-    return path
+    return write_json(path, doc)
 
 
 def load_curves(path) -> dict:
     """The document :func:`write_curves` wrote, checked; curves as float arrays (NaN for
     null). A ValueError names the file and what is wrong."""
+    from ._io import read_json_document
+
     path = Path(path)
-    try:
-        doc = json.loads(path.read_text(encoding="utf-8"))
-    except json.JSONDecodeError as err:
-        raise ValueError(f"{path}: not valid JSON ({err})") from None
-    if not isinstance(doc, dict) or doc.get("schema") != SCHEMA:
-        got = doc.get("schema") if isinstance(doc, dict) else type(doc).__name__
-        raise ValueError(f"{path}: schema: expected {SCHEMA!r}, got {got!r}")
+    doc = read_json_document(path, SCHEMA)
     if not isinstance(doc.get("runs"), list):
         raise ValueError(f"{path}: runs: expected a list")
     runs = []

@@ -145,31 +145,23 @@ def _json_value(x):
 def write_results(path, records: Iterable[Mapping], meta: Mapping) -> Path:
     """Write ``records`` (each checked, :func:`check_record`) and ``meta`` to ``path`` as
     ``{"schema": SCHEMA, "meta": meta, "records": [...]}``, atomically; returns the path."""
-    from .._io import atomic_open
+    from .._io import write_json
 
     records = [check_record(r, f"records[{k}]") for k, r in enumerate(records)]
     if not isinstance(meta, Mapping):
         raise ValueError(f"meta: expected a dict, got {type(meta).__name__}")
     doc = {"schema": SCHEMA, "meta": {k: _json_value(v) for k, v in meta.items()},
            "records": [{k: _json_value(v) for k, v in r.items()} for r in records]}  # fmt: skip
-    path = Path(path)
-    text = json.dumps(doc, indent=1, allow_nan=False) + "\n"
-    with atomic_open(path, "w", encoding="utf-8") as fh:
-        fh.write(text)
-    return path
+    return write_json(path, doc)
 
 
 def load_results(path) -> tuple[dict, list[dict]]:
     """``(meta, records)`` from a file :func:`write_results` wrote; a ValueError names the
     file and what is wrong with it (schema, a record's key or type)."""
+    from .._io import read_json_document
+
     path = Path(path)
-    try:
-        doc = json.loads(path.read_text(encoding="utf-8"))
-    except json.JSONDecodeError as err:
-        raise ValueError(f"{path}: not valid JSON ({err})") from None
-    if not isinstance(doc, dict) or doc.get("schema") != SCHEMA:
-        got = doc.get("schema") if isinstance(doc, dict) else type(doc).__name__
-        raise ValueError(f"{path}: schema: expected {SCHEMA!r}, got {got!r}")
+    doc = read_json_document(path, SCHEMA)
     for key, kind in (("meta", dict), ("records", list)):
         if not isinstance(doc.get(key), kind):
             raise ValueError(f"{path}: {key}: expected a JSON {kind.__name__}, "

@@ -173,9 +173,9 @@ def make_optimizer(config: TrainConfig, stage: int, steps_per_epoch: int):
     if stage == 1:
         rate = config.learning_rate
     else:
-        drop = max(1, round(config.drop_epoch * steps_per_epoch))
         rate = optax.piecewise_constant_schedule(
-            config.learning_rate, {drop: config.late_learning_rate / config.learning_rate}
+            config.learning_rate,
+            {drop_step(config, steps_per_epoch): config.late_learning_rate / config.learning_rate},
         )
     sgd = lambda: optax.chain(  # noqa: E731
         optax.clip_by_global_norm(config.clip_norm),
@@ -184,6 +184,11 @@ def make_optimizer(config: TrainConfig, stage: int, steps_per_epoch: int):
     # one clip per branch: β's large, partly irreducible error (shape is hard to see in
     # 2D) would otherwise scale every θ update down with it
     return optax.multi_transform({b: sgd() for b in BRANCHES}, branch_labels)
+
+
+def drop_step(config: TrainConfig, steps_per_epoch: int) -> int:
+    """The stage-2 step from which the rate is ``late_learning_rate``."""
+    return max(1, round(config.drop_epoch * steps_per_epoch))
 
 
 BRANCHES = ("theta", "beta", "camera")
@@ -443,16 +448,15 @@ def _start_decoders(model: M.Predictor, windows: Windows) -> None:
         branch.decoder.out.bias[...] = jnp.asarray(mean, jnp.float32)
 
 
-def validation_error(model, windows: Windows, bank, memory, basis) -> float:
+def validation_error(model, windows: Windows, bank, memory, body, basis) -> float:
     """θ-only PA-MPJPE (mm) of ``windows``' 30 future frames: the predicted θ with the true
-    β (and camera), mean over windows and frames."""
-    from ..body.makehuman.build import load_body
+    β (and camera), mean over windows and frames; ``body`` scores them (``load_body()``)."""
     from .data import FUTURE
     from .evaluate import score_windows
 
     pose, _, camera = predict(model, windows, bank, memory=memory)
     betas = np.repeat(np.asarray(windows.betas, np.float32)[:, None], FUTURE, axis=1)
-    scores = score_windows(load_body(), pose, betas, camera, windows, basis=basis)
+    scores = score_windows(body, pose, betas, camera, windows, basis=basis)
     return float(np.nanmean(scores["pa_mpjpe"]))
 
 
@@ -509,6 +513,9 @@ def train_predictor(
     order_key = k_data
     val, val_batch, best = None, None, (np.inf, None, None, None)
     if validation is not None and len(validation):
+        from ..body.makehuman.build import load_body
+
+        body = load_body()  # read once: validation scores its joints every epoch
         val = validation.subset(np.arange(min(len(validation), VALIDATION_WINDOWS)))
         val_rows = (memory_index(host_bank, val.label) if memory is None
                     else memory_index_like(memory, val))  # fmt: skip
@@ -517,9 +524,7 @@ def train_predictor(
     converged, total_steps = None, 0
     for stage, count in ((1, budget[0]), (2, budget[1])):
         tx = make_optimizer(train, stage, per_epoch)
-        rate = (lambda i: train.learning_rate) if stage == 1 else (  # noqa: E731
-            lambda i: train.learning_rate if i < round(train.drop_epoch * per_epoch)
-            else train.late_learning_rate)  # fmt: skip
+        late_from = drop_step(train, per_epoch) if stage == 2 else None  # as make_optimizer
         state = replicate(TrainState(params, rest, tx.init(params)))
         cdef = classifier_def if (stage == 2 and train.action_loss) else None
         done, errors = 0, []
@@ -550,7 +555,9 @@ def train_predictor(
                 "stage": stage, "epoch": done / per_epoch, "step": total_steps,
                 "train_loss": float(np.mean(losses)),
                 "clipped": float(np.mean(np.asarray(norms) > train.clip_norm)),
-                "learning_rate": rate(done - 1),
+                "learning_rate": (train.late_learning_rate  # at the epoch's last step
+                                  if late_from is not None and done > late_from
+                                  else train.learning_rate),
                 "validation_loss": np.nan, "validation_pa_mpjpe": np.nan,
             }  # fmt: skip
             if stage == 2 and val is not None:
@@ -560,7 +567,7 @@ def train_predictor(
                 )["loss"])  # fmt: skip
                 current = nnx.merge(graphdef, state.params, state.rest)
                 err = validation_error(current, val, host_bank if config.uses_bank else None,
-                                       val_rows, frozen.basis)  # fmt: skip
+                                       val_rows, body, frozen.basis)  # fmt: skip
                 point["validation_pa_mpjpe"] = err
                 errors.append(err)
                 if err < best[0]:
