@@ -92,15 +92,15 @@ def test_left_sided_rejects_bad_shapes(body):
 
 
 def test_dataset_steps_override_only_their_dataset():
-    cfg = X.ExperimentConfig(dataset_steps=(("cmu", 7),))
+    cfg = X.ExperimentConfig(dataset_steps=(("cmu", 750),))
     base = X.train_config(cfg, "synthetic")
     assert base == X.train_config(X.ExperimentConfig(), "synthetic")
-    assert X.train_config(cfg, "cmu").steps == 7
+    assert X.train_config(cfg, "cmu").steps == 750
     assert X.train_config(cfg, "cmu").learning_rate == base.learning_rate
     # another dataset's cached scores do not depend on the override; this one's do
     plain = X._score_settings(X.ExperimentConfig(), "synthetic")
     assert X._score_settings(cfg, "synthetic") == plain
-    assert X._score_settings(cfg, "cmu") == {**plain, "steps": 7}
+    assert X._score_settings(cfg, "cmu") == {**plain, "steps": 750}
     with pytest.raises(ValueError, match="dataset_steps"):
         X.ExperimentConfig(dataset_steps=(("cmu", 0),))
     with pytest.raises(ValueError, match="dataset_steps"):

@@ -29,6 +29,7 @@ Every trained group and every score is cached (arrays and JSON, no pickle).
 from __future__ import annotations
 
 import dataclasses
+import functools
 from collections.abc import Mapping
 
 import jax
@@ -47,6 +48,7 @@ from .body import MotionBody, motion_body, to_joints
 from .data import SOURCES, Motions, eval_crops
 
 EVAL_FRAMES = ACTOR_FRAMES  # 60
+REFERENCE_SPLITS = ("train", "test", "validation")  # the evaluator's fixed real crops
 SWEEP_VALUES = (0.5, 1.0, 2.0)
 CELLS = tuple((lp, lv) for lp in SWEEP_VALUES for lv in SWEEP_VALUES)
 DURATIONS = (40, 60, 80, 100)  # the generation figure's lengths
@@ -128,10 +130,8 @@ PRESETS = {
         recogniser_per_class=60,
         recogniser_steps=300,
     ),  # fmt: skip
-    # CMU's training split is 14 clips: 200 steps of 20 crops are ~290 passes over it,
-    # where the synthetic split's 144 clips get ~55 from 400; the 30-minute budget of both
-    # datasets affords no more (the note on issue 13 has the measured times)
-    "default": ExperimentConfig(dataset_steps=(("cmu", 200),)),
+    # both datasets train to the validation criterion (TRAIN_PRESETS["default"])
+    "default": ExperimentConfig(),
     "full": ExperimentConfig(
         model="full",
         train="full",
@@ -189,12 +189,18 @@ class Evaluator:
 
     Attributes:
       recogniser: the trained :class:`~actionkit.actor.evaluate.Recogniser`.
-      train_features, test_features: ``[n, 30]`` features of fixed real crops of the
-        training and test splits.
+      train_features, test_features, validation_features: ``[n, 30]`` features of fixed
+        real crops of the training, test and validation splits (the last only for the
+        stopping criterion, :func:`validator`).
       num_classes: ``C``.
+      settings: what it was trained from (its cache entry's config).
     """
 
-    def __init__(self, recogniser, train_features, test_features, body: MotionBody):
+    def __init__(self, recogniser, train_features, test_features, body: MotionBody,
+                 settings: Mapping | None = None, *, validation_features=None):  # fmt: skip
+        self.settings = dict(settings or {})  # what it was trained from (its cache config)
+        self.validation_features = (None if validation_features is None
+                                    else np.asarray(validation_features))  # fmt: skip
         self.recogniser = recogniser
         self.train_features = np.asarray(train_features)
         self.test_features = np.asarray(test_features)
@@ -232,17 +238,18 @@ def evaluator(dataset: str, true: Mapping[str, Motions], body: MotionBody, confi
     settings = {"dataset": dataset, "classes": c, "frames": EVAL_FRAMES,
                 "per_class": config.recogniser_per_class, "steps": config.recogniser_steps,
                 "reference": config.reference_per_class,
-                "data": [int(np.asarray(true[s].rows).shape[0])
-                         for s in ("train", "test")]}  # fmt: skip
+                "data": [int(np.asarray(true[s].rows).shape[0]) for s in REFERENCE_SPLITS]}
 
     def compute():
         k_train, k_rec, k_ref_train, k_ref_test = jax.random.split(jax.random.key(0), 4)
+        k_ref_val = jax.random.fold_in(jax.random.key(0), 1)
         x, y = eval_crops(true["train"], k_train, config.recogniser_per_class, EVAL_FRAMES, c)
         rec = E.train_recogniser(joints_of(body, x), y, c, k_rec,
                                  training=E.RecogniserTraining(steps=config.recogniser_steps),
                                  progress=progress)  # fmt: skip
         refs = {}
-        for split, k in (("train", k_ref_train), ("test", k_ref_test)):
+        for split, k in (("train", k_ref_train), ("test", k_ref_test),
+                         ("validation", k_ref_val)):  # fmt: skip
             xr, _ = eval_crops(true[split], k, config.reference_per_class, EVAL_FRAMES, c)
             refs[split] = E.features_and_logits(rec, joints_of(body, xr))[0]
         arrays = module_to_arrays(rec, format=RECOGNISER_FORMAT,
@@ -251,13 +258,70 @@ def evaluator(dataset: str, true: Mapping[str, Motions], body: MotionBody, confi
             "recogniser": arrays,
             "train_features": refs["train"],
             "test_features": refs["test"],
+            "validation_features": refs["validation"],
         }
 
     value = cache.get_or_compute(f"actor_evaluator_{dataset}", settings, compute,
-                                 code=[E, data, body_module, kinematics, rows])  # fmt: skip
+                                 code=[E, data, body_module, kinematics, rows,
+                                       __name__])  # fmt: skip
     rec = module_from_arrays(value["recogniser"], format=RECOGNISER_FORMAT,
                              build=_recogniser_build, where=f"{dataset} evaluator")[0]  # fmt: skip
-    return Evaluator(rec, value["train_features"], value["test_features"], body)
+    return Evaluator(rec, value["train_features"], value["test_features"], body, settings,
+                     validation_features=value["validation_features"])  # fmt: skip
+
+
+# --- validation ---------------------------------------------------------------------------
+
+VALIDATION_KEY = 30_000  # + seed: the validation draws; scoring uses 10_000 + s and 20_000 + s
+VALIDATION_CURVES = {
+    "criterion": "the stopping criterion: FID of per_class samples per class (drawn with "
+                 "the validation key, the same at every validation) against fixed real "
+                 "crops of the validation split",
+    "accuracy": "the evaluator's accuracy on those samples",
+    "reconstruction_mu": "L_P of fixed validation crops decoded from their posterior mean",
+    "accuracy_mu": "the evaluator's accuracy on those reconstructions",
+    "accuracy_z0": "the evaluator's accuracy on z = 0 decoded with each crop's label",
+    "mu_spread": "posterior-mean spread: std over the fixed crops of μ, mean over dimensions",
+}
+
+
+@functools.partial(jax.jit, static_argnames=("graphdef",))
+def _from_mu_and_zero(graphdef, state, x, y):
+    model = nnx.merge(graphdef, state, copy=True)
+    mask = jnp.ones(x.shape[:2], bool)
+    xhat, mu, _ = model(x, mask, y, None)
+    return xhat, mu, model.decoder(jnp.zeros_like(mu), y, mask, None)
+
+
+def validator(ev: Evaluator, validation: Motions, seed: int, config: ExperimentConfig):
+    """The ``validate`` of :func:`~actionkit.actor.fit.fit_actors` for one seed's models:
+    ``models -> {name: [len(models)]}`` for the names of :data:`VALIDATION_CURVES`. No test
+    data and no scoring key: its samples are drawn from ``VALIDATION_KEY + seed``, its
+    real crops are the validation split's (true poses)."""
+    c = ev.num_classes
+    if ev.validation_features is None:
+        raise ValueError("ev: expected an evaluator with validation_features (evaluator())")
+    k_gen, k_crop = jax.random.split(jax.random.key(VALIDATION_KEY + seed))
+    labels = np.repeat(np.arange(c, dtype=np.int32), config.per_class)
+    x_real, y_real = eval_crops(validation, k_crop, config.per_class, EVAL_FRAMES, c)
+
+    def validate(models) -> dict:
+        out: dict[str, list] = {name: [] for name in VALIDATION_CURVES}
+        for model in models:
+            f, lg = ev.features(T.generate(model, labels, EVAL_FRAMES, k_gen))
+            out["criterion"].append(E.fid(f, ev.validation_features))
+            out["accuracy"].append(E.accuracy(lg, labels, c))
+            graphdef, state = nnx.split(model)
+            xhat, mu, zero = map(np.asarray, _from_mu_and_zero(graphdef, state,
+                                                               jnp.asarray(x_real),
+                                                               jnp.asarray(y_real)))  # fmt: skip
+            out["reconstruction_mu"].append(float(np.mean((xhat - x_real) ** 2)))
+            out["accuracy_mu"].append(E.accuracy(ev.features(xhat)[1], y_real, c))
+            out["accuracy_z0"].append(E.accuracy(ev.features(zero)[1], y_real, c))
+            out["mu_spread"].append(float(np.mean(np.std(mu, axis=0))))
+        return {name: np.asarray(v, np.float64) for name, v in out.items()}
+
+    return validate
 
 
 # --- training groups ----------------------------------------------------------------------
@@ -277,14 +341,17 @@ def members(sources: bool = True) -> tuple:
 
 
 def trained(dataset: str, train_splits: Mapping[str, Motions], body: MotionBody, group, seed: int,
-            config: ExperimentConfig, cache=None, *, progress: bool = False,
-            with_history: bool = False):  # fmt: skip
+            config: ExperimentConfig, ev: Evaluator, validation: Motions, cache=None, *,
+            progress: bool = False, with_fit: bool = False):  # fmt: skip
     """ACTOR models of one seed, one per ``(source, (λ_P, λ_V))`` of ``group``, trained
-    together in lockstep (cached); ``train_splits[source]`` is each source's training split
-    (the same clips). Every model starts from ``jax.random.key(seed)``: the same initial
-    weights and batches in every cell. Returns ``{(source, cell): model}``, with
-    ``with_history`` also ``{term: [K, steps]}``."""
+    together in lockstep to :func:`validator`'s criterion on the true ``validation`` split
+    (cached); ``train_splits[source]`` is each source's training split (the same clips).
+    Every model starts from ``jax.random.key(seed)``: the same initial weights and batches
+    in every cell. Returns
+    ``{(source, cell): model}``, with ``with_fit`` also the run's record: ``{"history":
+    {term: [K] arrays}, "curves": [K] dicts, "steps", "best_step", "converged": [K]}``."""
     from .. import cache as cache_module
+    from . import fit as fit_module
 
     cache = cache if cache is not None else cache_module.Cache()
     group = [(str(src), tuple(float(w) for w in c)) for src, c in group]
@@ -296,24 +363,37 @@ def trained(dataset: str, train_splits: Mapping[str, Motions], body: MotionBody,
                 "model": dataclasses.asdict(mc), "train": dataclasses.asdict(tc),
                 "estimator": config.estimator if any(s != "true" for s, _ in group) else None,
                 "data": int(np.asarray(true.rows).shape[0]),
-                "vertices": int(body.vertices.shape[0])}  # fmt: skip
+                "vertices": int(body.vertices.shape[0]),
+                # what the criterion reads: the evaluator and the validation draws
+                "validation": {"key": VALIDATION_KEY + seed, "per_class": config.per_class,
+                               "data": int(np.asarray(validation.rows).shape[0]),
+                               "evaluator": ev.settings}}  # fmt: skip
 
     def compute():
         desc = f"ACTOR {dataset}, seed {seed} ({len(group)} models in lockstep)"
-        models, history = T.train_actors([train_splits[s] for s, _ in group], body, mc,
-                                         [jax.random.key(seed)] * len(group), config=tc,
-                                         weights=[c for _, c in group],
-                                         progress=desc if progress else False)  # fmt: skip
+        fit = fit_module.fit_actors(
+            [train_splits[s] for s, _ in group], body, mc, [jax.random.key(seed)] * len(group),
+            config=tc, validate=validator(ev, validation, seed, config),
+            weights=[c for _, c in group], progress=desc if progress else False,
+        )  # fmt: skip
         return {
-            "models": [T.actor_to_arrays(m) for m in models],
-            "history": {k: np.asarray(v) for k, v in history.items()},
+            "models": [T.actor_to_arrays(m) for m in fit.models],
+            "history": {k: [np.asarray(v) for v in hs] for k, hs in fit.history.items()},
+            "curves": fit.curves,
+            "steps": np.asarray(fit.steps, np.int64),
+            "best_step": np.asarray(fit.best_step, np.int64),
+            "converged": (np.full(len(group), -1, np.int64) if fit.converged is None
+                          else np.asarray(fit.converged, np.int64)),  # fmt: skip
         }
 
     value = cache.get_or_compute(f"actor_models_{dataset}", settings, compute,
-                                 code=[T, M, data, rows, body_module, kinematics])  # fmt: skip
+                                 code=[T, fit_module, M, E, data, rows, body_module,
+                                       kinematics, __name__])  # fmt: skip
     models = {member: T.actor_from_arrays(a, where=f"{dataset} seed {seed} {member}")
               for member, a in zip(group, value["models"])}  # fmt: skip
-    return (models, dict(value["history"])) if with_history else models
+    if not with_fit:
+        return models
+    return models, {k: value[k] for k in ("history", "curves", "steps", "best_step", "converged")}
 
 
 def dataset_motions(dataset: str, config: ExperimentConfig, cache, *, sources: bool = True,
@@ -337,8 +417,10 @@ def seed_models(dataset: str, seed: int, config: ExperimentConfig | str = "defau
     config = preset(config) if isinstance(config, str) else config
     _, motions = dataset_motions(dataset, config, cache, sources=sources, progress=progress)
     body = motion_body(load_body())
+    ev = evaluator(dataset, motions["true"], body, config, cache, progress=progress)
     return trained(dataset, {s: m["train"] for s, m in motions.items()}, body, members(sources),
-                   seed, config, cache, progress=progress)  # fmt: skip
+                   seed, config, ev, motions["true"]["validation"], cache,
+                   progress=progress)  # fmt: skip
 
 
 # --- scoring ------------------------------------------------------------------------------
@@ -388,6 +470,39 @@ def _records(scores: list[dict], *, table: str, method: str, dataset: str, seed:
 # --- a whole dataset ----------------------------------------------------------------------
 
 
+def _run_meta(member, seed: int, fit: Mapping, j: int) -> dict:
+    """One model's line in the tables' ``meta["runs"]``."""
+    src, cell = member
+    converged = int(np.asarray(fit["converged"])[j])
+    return {"source": src, "cell": cell_name(cell), "seed": seed,
+            "steps": int(np.asarray(fit["steps"])[j]),
+            "best_step": int(np.asarray(fit["best_step"])[j]),
+            "converged": None if converged < 0 else bool(converged)}  # fmt: skip
+
+
+def curve_method(source: str, cell) -> str:
+    """A model's name in the curves file: its sweep cell, or ``actor*<source>``."""
+    return cell_name(cell) if source == "true" else source_name(source, False)
+
+
+def _curves_run(member, seed: int, fit: Mapping, j: int) -> dict:
+    """One model's run in :mod:`actionkit.curves`' layout (``best_epoch``: the 1-based
+    validation whose parameters were kept)."""
+    meta = _run_meta(member, seed, fit, j)
+    c = {k: np.asarray(v, np.float64) for k, v in fit["curves"][j].items()}
+    best = int(np.flatnonzero(c["step"] == meta["best_step"])[0]) + 1
+    return {"method": curve_method(*member), "seed": seed, "steps": [meta["steps"]],
+            "converged": meta["converged"], "best_epoch": best, "curves": c}  # fmt: skip
+
+
+def _stopping_text(tc: T.TrainConfig) -> str:
+    if not tc.early_stop:
+        return f"fixed {tc.steps} steps, the last parameters kept"
+    return (f"validated every {tc.eval_every} steps on FID of samples drawn with validation "
+            f"keys against the training split; the best kept; stopped after {tc.patience} "
+            f"validations without a {100 * tc.min_improvement:g} % gain; cap {tc.steps} steps")
+
+
 def run_dataset(
     dataset: str,
     config: ExperimentConfig | str = "default",
@@ -420,9 +535,9 @@ def run_dataset(
             return {"scores": [{k: float(v) for k, v in s.items()} for s in fn()]}
 
         return cache.get_or_compute(f"actor_scores_{dataset}", {**settings, "what": name},
-                                    compute, code=[E, T, M])["scores"]  # fmt: skip
+                                    compute, code=[E, T, M, __name__])["scores"]  # fmt: skip
 
-    sweep_records, source_records = [], []
+    sweep_records, source_records, runs, curves = [], [], [], []
     bar = None
     if progress:
         from tqdm.auto import tqdm
@@ -431,7 +546,11 @@ def run_dataset(
     group = members(sources)
     splits = {src: m["train"] for src, m in motions.items()}
     for s in range(config.seeds):
-        models = trained(dataset, splits, body, group, s, config, cache, progress=progress)
+        models, fit = trained(dataset, splits, body, group, s, config, ev,
+                              motions["true"]["validation"], cache, progress=progress,
+                              with_fit=True)  # fmt: skip
+        runs += [_run_meta(member, s, fit, j) for j, member in enumerate(group)]
+        curves += [_curves_run(member, s, fit, j) for j, member in enumerate(group)]
         for (src, cell), model in models.items():
             sc = scored(f"{src}/{cell_name(cell)}/{s}", lambda m=model, s=s: score_generator(
                 ev, m, jax.random.key(20_000 + s), config))  # fmt: skip
@@ -463,4 +582,7 @@ def run_dataset(
             "vertices": int(body.vertices.shape[0]),
             "model": dataclasses.asdict(_model_config(config, len(classes))),
             "train": dataclasses.asdict(train_config(config, dataset))}  # fmt: skip
-    return {"classes": classes, "sweep": sweep_records, "sources": source_records, "meta": meta}
+    meta["runs"] = runs
+    meta["stopping"] = _stopping_text(train_config(config, dataset))
+    return {"classes": classes, "sweep": sweep_records, "sources": source_records, "meta": meta,
+            "curves": curves}

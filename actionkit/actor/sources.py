@@ -1,10 +1,11 @@
 """Which clips ACTOR trains and is scored on, from each source, cached per dataset.
 
 The memory-bank chapter's split plans decide the clips (:mod:`actionkit.motion.splits`,
-experiment ``"actor"``): ACTOR draws from the training and test splits; a class is kept
-when both splits hold a clip of at least :data:`~actionkit.motion.splits.ACTOR_FRAMES`
-frames (on CMU, ``run`` has none and drops out). The validation split is not used: ACTOR
-has no model selection, it trains for a fixed number of steps.
+experiment ``"actor"``): ACTOR trains on the training split and is scored on the test split;
+a class is kept when both hold a clip of at least :data:`~actionkit.motion.splits.ACTOR_FRAMES`
+frames (on CMU, ``run`` has none and drops out). The true poses of the validation split
+decide when training stops (:func:`actionkit.actor.experiments.validator`); the estimated
+sources have no validation split (their models stop on the true poses' criterion).
 
 CMU clips are observed by the synthetic camera model first, so that the estimators have
 2D keypoints to work from; the true rows are the same pieces' own poses.
@@ -41,14 +42,17 @@ def actor_classes(dataset: str, clips=None, plan=None) -> tuple[str, ...]:
     return tuple(a for a in sorted(use) if use[a]["kept"])
 
 
-def split_clips(dataset: str):
-    """``(classes, {split: [clip, ...]})``, every clip of a kept class in the split (clips
-    shorter than 60 frames still train the shorter durations)."""
+TRUE_SPLITS = ("train", "validation", "test")
+
+
+def split_clips(dataset: str, splits=SPLITS):
+    """``(classes, {split: [clip, ...]})``, every clip of a kept class in each of
+    ``splits`` (clips shorter than 60 frames still train the shorter durations)."""
     clips, plan = observed_clips(dataset)
     classes = actor_classes(dataset, clips, plan)
     return classes, {
         s: [c for c in clips if plan.assignment[c.name] == s and c.action in classes]
-        for s in SPLITS
+        for s in splits
     }
 
 
@@ -61,12 +65,14 @@ def _settings(dataset: str) -> dict:
 def _load(value, dataset: str, names) -> tuple[tuple[str, ...], dict]:
     classes = tuple(str(c) for c in value["classes"])
     motions = {s: {sp: Motions.from_arrays(value["motions"][s][sp], where=f"{dataset}/{s}/{sp}")
-                   for sp in SPLITS} for s in names}  # fmt: skip
+                   for sp in (TRUE_SPLITS if s == "true" else SPLITS)}
+               for s in names}  # fmt: skip
     return classes, motions
 
 
 def true_motions(dataset: str, cache=None) -> tuple[tuple[str, ...], dict]:
-    """``(classes, {split: Motions})``: the clips' own poses (cheap: no estimator runs)."""
+    """``(classes, {split: Motions})`` for the splits of :data:`TRUE_SPLITS`: the clips'
+    own poses (cheap: no estimator runs)."""
     from .. import cache as cache_module
     from ..memory import sources
     from ..motion import splits
@@ -74,7 +80,7 @@ def true_motions(dataset: str, cache=None) -> tuple[tuple[str, ...], dict]:
     cache = cache if cache is not None else cache_module.Cache()
 
     def compute():
-        classes, chosen = split_clips(dataset)
+        classes, chosen = split_clips(dataset, TRUE_SPLITS)
         out = {sp: motions_from_rows([motion_rows(c.pose, c.transl) for c in clips],
                                      [classes.index(c.action) for c in clips]).to_arrays()
                for sp, clips in chosen.items()}  # fmt: skip
@@ -83,7 +89,7 @@ def true_motions(dataset: str, cache=None) -> tuple[tuple[str, ...], dict]:
     from . import rows
 
     value = cache.get_or_compute(f"actor_true_{dataset}", _settings(dataset), compute,
-                                 code=[rows, sources, splits])  # fmt: skip
+                                 code=[rows, sources, splits, __name__])  # fmt: skip
     classes, motions = _load(value, dataset, ("true",))
     return classes, motions["true"]
 

@@ -41,6 +41,7 @@ import dataclasses
 import functools
 from collections.abc import Mapping
 from pathlib import Path
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -63,11 +64,17 @@ class TrainConfig:
     """How one ACTOR model trains.
 
     Attributes:
-      steps: optimiser steps.
+      steps: optimiser steps; with ``early_stop``, the cap.
       batch_size: crops per step (the reference's 20); a multiple of the local devices.
       learning_rate: AdamW's.
       weight_decay: AdamW's (PyTorch's default, which the reference uses).
       min_frames, max_frames: the range each batch's duration is drawn from.
+      eval_every: steps between two validations (:func:`~actionkit.actor.fit.fit_actors`;
+        the last step is validated too); with ``early_stop`` it divides ``steps``.
+      early_stop: when ``patience`` validations in a row have not lowered a model's best
+        criterion by ``min_improvement`` (relative), drop its learning rate by
+        ``drop_factor`` (the first ``lr_drops`` times) or stop it; keep its best validated
+        parameters. Otherwise train ``steps`` and keep the last.
     """
 
     steps: int = 1000
@@ -76,12 +83,31 @@ class TrainConfig:
     weight_decay: float = 0.01
     min_frames: int = 40
     max_frames: int = 100
+    eval_every: int = 250
+    early_stop: bool = False
+    patience: int = 4
+    min_improvement: float = 0.02
+    lr_drops: int = 1
+    drop_factor: float = 0.1
 
     def __post_init__(self):
-        for name in ("steps", "batch_size", "min_frames", "max_frames"):
+        for name in ("steps", "batch_size", "min_frames", "max_frames", "eval_every",
+                     "patience"):  # fmt: skip
             v = getattr(self, name)
             if not isinstance(v, int) or isinstance(v, bool) or v < 1:
                 raise ValueError(f"{name}: expected a positive int, got {v!r}")
+        if self.early_stop and self.steps % self.eval_every:
+            raise ValueError(f"eval_every: expected a divisor of steps={self.steps} (the cap), "
+                             f"got {self.eval_every}")  # fmt: skip
+        if not isinstance(self.early_stop, bool):
+            raise ValueError(f"early_stop: expected a bool, got {self.early_stop!r}")
+        for name in ("min_improvement", "drop_factor"):
+            m = getattr(self, name)
+            if not (isinstance(m, (int, float)) and not isinstance(m, bool) and 0 <= m < 1):
+                raise ValueError(f"{name}: expected a number in [0, 1), got {m!r}")
+        d = self.lr_drops
+        if not isinstance(d, int) or isinstance(d, bool) or d < 0:
+            raise ValueError(f"lr_drops: expected an int >= 0, got {d!r}")
         if self.min_frames > self.max_frames:
             raise ValueError(f"min_frames: expected <= max_frames={self.max_frames}, "
                              f"got {self.min_frames}")  # fmt: skip
@@ -93,13 +119,13 @@ class TrainConfig:
 
 # lr 1e-2 at toy scale: measured on synthetic data (32/64/1 layer, no dropout), generated
 # accuracy after 1000 steps was 51 % at 1e-2 and 28 % at 3e-3; the reference's 1e-4 needs
-# its thousands of epochs. 400 steps (35 % at 500 in the same runs) is about what the
-# chapter's budget affords for 66 models (3 seeds x 11, two datasets); CMU's tiny split
-# trains 200 (``experiments.PRESETS``)
+# its thousands of epochs. ``default`` trains to the validation criterion
+# (:mod:`actionkit.actor.fit`) with a cap of 12,000 steps; ``tiny`` (nbval) trains 60 steps
 TRAIN_PRESETS = {
-    "tiny": TrainConfig(steps=60, learning_rate=1e-2),
-    "default": TrainConfig(steps=400, learning_rate=1e-2),
-    "full": TrainConfig(steps=100_000, learning_rate=1e-4),  # the reference's rate
+    "tiny": TrainConfig(steps=60, learning_rate=1e-2, eval_every=60),
+    "default": TrainConfig(steps=12_000, learning_rate=1e-2, eval_every=250, early_stop=True),
+    "full": TrainConfig(steps=100_000, learning_rate=1e-4, eval_every=2_000,
+                        early_stop=True),  # the reference's rate
 }
 
 
@@ -163,8 +189,11 @@ def crop_targets(body: MotionBody, targets, index, turn):
 @functools.cache
 def make_optimizer(config: TrainConfig):
     """AdamW for ``config`` (cached: the same object for equal configs, so every run of a
-    process reuses one compiled step)."""
-    return optax.adamw(config.learning_rate, weight_decay=config.weight_decay)
+    process reuses one compiled step). Its learning rate is an entry of the optimiser's
+    state (``optax.inject_hyperparams``), so each model of a lockstep can drop its own
+    (:meth:`Lockstep.scale_learning_rate`) without a new compile."""
+    return optax.inject_hyperparams(optax.adamw)(learning_rate=config.learning_rate,
+                                                 weight_decay=config.weight_decay)  # fmt: skip
 
 
 # --- one step -----------------------------------------------------------------------------
@@ -340,23 +369,60 @@ def stacked_targets(body: MotionBody, rows) -> jax.Array:
     return jnp.stack(out)
 
 
-def train_actors(motions, body: MotionBody, model_config: M.ActorConfig, keys, *,
-                 config: TrainConfig = TrainConfig(), weights=None,
-                 progress: bool | str = False) -> tuple[list[M.Actor], dict]:  # fmt: skip
-    """Train ``K`` ACTOR models at once, one per key.
+class Lockstep(NamedTuple):
+    """``K`` models mid-training, stacked on a leading axis (:func:`start_lockstep`):
+    what :func:`train_steps` reads and returns, and what it needs besides."""
 
-    Args:
-      motions: a training split (:class:`Motions`) every model learns from, or ``K`` of
-        them over the same clips (e.g. the true poses and each estimator's), one per model.
-      keys: ``K`` ``jax.random.key`` s (a list or a ``[K]`` key array); model ``k`` is
-        initialised and trained from ``keys[k]`` alone (its random draws do not depend on
-        the other keys).
-      weights: ``[K, 2]`` rows ``(λ_P, λ_V)``; default all ones.
-      progress: a tqdm bar (a string names it).
+    params: object
+    opt_state: object
+    rest: object
+    graphdef: object
+    tx: object
+    motions: Motions
+    rows: jax.Array  # [K, F, 25, 6]
+    targets: jax.Array  # [K, F, N, 3]
+    keys: jax.Array  # [K] training keys
+    weights: jax.Array  # [K, 2]
 
-    Returns:
-      ``(models, history)``: ``K`` models and ``history[term]`` ``[K, steps]``.
-    """
+    def advance(self, body: MotionBody, first: int, steps: int, config: TrainConfig,
+                num_classes: int) -> tuple[Lockstep, dict]:  # fmt: skip
+        """Steps ``first … first + steps - 1``: ``(state, {term: [steps, K]})``."""
+        params, opt_state, terms = train_steps(
+            self.params, self.opt_state, self.rest, self.motions, self.rows, body, self.keys,
+            self.weights, self.targets, first, graphdef=self.graphdef, tx=self.tx,
+            config=config, num_classes=num_classes, steps=steps,
+        )  # fmt: skip
+        return self._replace(params=params, opt_state=opt_state), terms
+
+    def take(self, index) -> Lockstep:
+        """The models at ``index`` alone (a smaller lockstep: one more compile)."""
+        index = jnp.asarray(index, jnp.int32)
+        pick = lambda tree: jax.tree.map(lambda a: a[index], tree)  # noqa: E731
+        return self._replace(params=pick(self.params), opt_state=pick(self.opt_state),
+                             rows=self.rows[index], targets=self.targets[index],
+                             keys=self.keys[index], weights=self.weights[index])  # fmt: skip
+
+    def learning_rates(self) -> np.ndarray:
+        """``[K]`` each model's current learning rate."""
+        return np.asarray(self.opt_state.hyperparams["learning_rate"], np.float64)
+
+    def scale_learning_rate(self, index: int, factor: float) -> Lockstep:
+        """Model ``index``'s learning rate times ``factor`` (the others unchanged)."""
+        hp = dict(self.opt_state.hyperparams)
+        hp["learning_rate"] = hp["learning_rate"].at[index].multiply(factor)
+        return self._replace(opt_state=self.opt_state._replace(hyperparams=hp))
+
+    def models(self) -> list[M.Actor]:
+        params = jax.device_get(self.params)
+        k = len(self.keys)
+        return [nnx.merge(self.graphdef, jax.tree.map(lambda a, i=i: jnp.asarray(a[i]), params),
+                          self.rest) for i in range(k)]  # fmt: skip
+
+
+def start_lockstep(motions, body: MotionBody, model_config: M.ActorConfig, keys, *,
+                   config: TrainConfig, weights=None) -> Lockstep:  # fmt: skip
+    """``K`` freshly initialised models and their optimiser, one per key, checked (see
+    :func:`train_actors` for the arguments)."""
     keys = list(keys) if not isinstance(keys, jax.Array) or keys.ndim else [keys]
     if not keys:
         raise ValueError("keys: expected at least one jax.random.key, got none")
@@ -394,9 +460,30 @@ def train_actors(motions, body: MotionBody, model_config: M.ActorConfig, keys, *
     replicated = NamedSharding(mesh(), P())
     params = jax.device_put(params, replicated)
     opt_state = jax.device_put(jax.vmap(tx.init)(params), replicated)
-    k_train = jnp.stack([k for _, k in splits])
-    w = jnp.asarray(w)
-    targets = stacked_targets(body, rows)
+    return Lockstep(params, opt_state, rest, graphdef, tx, motions, rows,
+                    stacked_targets(body, rows), jnp.stack([k for _, k in splits]),
+                    jnp.asarray(w))  # fmt: skip
+
+
+def train_actors(motions, body: MotionBody, model_config: M.ActorConfig, keys, *,
+                 config: TrainConfig = TrainConfig(), weights=None,
+                 progress: bool | str = False) -> tuple[list[M.Actor], dict]:  # fmt: skip
+    """Train ``K`` ACTOR models at once, one per key, for ``config.steps`` (no validation:
+    :func:`~actionkit.actor.fit.fit_actors` trains to a criterion).
+
+    Args:
+      motions: a training split (:class:`Motions`) every model learns from, or ``K`` of
+        them over the same clips (e.g. the true poses and each estimator's), one per model.
+      keys: ``K`` ``jax.random.key`` s (a list or a ``[K]`` key array); model ``k`` is
+        initialised and trained from ``keys[k]`` alone (its random draws do not depend on
+        the other keys).
+      weights: ``[K, 2]`` rows ``(λ_P, λ_V)``; default all ones.
+      progress: a tqdm bar (a string names it).
+
+    Returns:
+      ``(models, history)``: ``K`` models and ``history[term]`` ``[K, steps]``.
+    """
+    state = start_lockstep(motions, body, model_config, keys, config=config, weights=weights)
     history: dict[str, list] = {}
     chunk = _chunk(config.steps)
     bar = None
@@ -406,11 +493,7 @@ def train_actors(motions, body: MotionBody, model_config: M.ActorConfig, keys, *
         desc = progress if isinstance(progress, str) else "ACTOR"
         bar = tqdm(total=config.steps, desc=desc, unit="step", leave=False)
     for first in range(0, config.steps, chunk):
-        params, opt_state, terms = train_steps(
-            params, opt_state, rest, motions, rows, body, k_train, w, targets, first,
-            graphdef=graphdef, tx=tx, config=config, num_classes=model_config.num_classes,
-            steps=chunk,
-        )  # fmt: skip
+        state, terms = state.advance(body, first, chunk, config, model_config.num_classes)
         for k, v in terms.items():
             history.setdefault(k, []).append(v)
         if bar is not None:
@@ -418,10 +501,7 @@ def train_actors(motions, body: MotionBody, model_config: M.ActorConfig, keys, *
     if bar is not None:
         bar.close()
     history = {k: np.asarray(jnp.concatenate(v).T) for k, v in history.items()}
-    params = jax.device_get(params)
-    out = [nnx.merge(graphdef, jax.tree.map(lambda a, i=i: jnp.asarray(a[i]), params), rest)
-           for i in range(len(keys))]  # fmt: skip
-    return out, history
+    return state.models(), history
 
 
 def train_actor(motions: Motions, body: MotionBody, model_config: M.ActorConfig, key, *,

@@ -59,6 +59,12 @@ def dataset_results(ctx: FigureContext, dataset: str) -> dict:
         folder.mkdir(parents=True, exist_ok=True)
         tables.write_results(folder / f"{X.SWEEP_TABLE}_{dataset}.json", out["sweep"], meta)
         tables.write_results(folder / f"{X.SOURCES_TABLE}_{dataset}.json", out["sources"], meta)
+        from .. import curves
+        from ..actor.fit import CURVES
+
+        curves.write_curves(folder / f"actor_curves_{dataset}.json", out["curves"],
+                            {k: v for k, v in meta.items() if k != "runs"},
+                            {**CURVES, **X.VALIDATION_CURVES})  # fmt: skip
         with atomic_open(ctx.out_dir / f"actor_tables_{dataset}.md", "w", encoding="utf-8") as fh:
             fh.write(markdown(out, dataset))
     _RESULTS[key] = out
@@ -133,6 +139,7 @@ def markdown(out: dict, dataset: str) -> str:
         f"{meta['frames']} frames (the Real rows: as many random real test crops). FID "
         f"compares with {meta['reference_per_class']} fixed real crops per class of each "
         f"split; accuracy in %; → : closer to Real is better.", "",
+        *_training_lines(meta, dataset),
         "## The loss-weight sweep (λ_P, λ_V)", "",
         f"| (λ_P, λ_V) | {heads} |", "|---|" + "---:|" * len(SCORES),
     ]  # fmt: skip
@@ -172,7 +179,71 @@ def markdown(out: dict, dataset: str) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _training_lines(meta: dict, dataset: str) -> list[str]:
+    runs = meta.get("runs") or []
+    if not runs:
+        return []
+    done = [r for r in runs if r["converged"]]
+    steps = [r["steps"] for r in runs]
+    best = [r["best_step"] for r in runs]
+    return [f"Training ({meta['stopping']}): {len(done)} of {len(runs)} models stopped on the "
+            f"criterion before the cap; steps {min(steps)}–{max(steps)}, kept step "
+            f"{min(best)}–{max(best)} (curves: `results/actor_curves_{dataset}.json`, "
+            f"`actor_curves_{dataset}.png`).", ""]  # fmt: skip
+
+
 # --- figures ---------------------------------------------------------------------------------
+
+
+def curves_figure(ctx: FigureContext, dataset: str) -> Figure:
+    """Every model's stopping criterion, generated accuracy, KL per sample and
+    posterior-mean spread against the step (kept step marked; estimated sources dashed)."""
+    import matplotlib as mpl
+
+    out = dataset_results(ctx, dataset)
+    runs = out["curves"]
+    methods = list(dict.fromkeys(r["method"] for r in runs))
+    colours = dict(zip(methods, mpl.colormaps["tab20"].colors))
+    fig = Figure(figsize=(14, 4.2), layout="constrained")
+    fig.suptitle(f"Training ACTOR on {dataset}: every model of every seed (kept step marked)",
+                 x=0.01, ha="left", fontsize=12, color=TITLE_COLOR)  # fmt: skip
+    axes = fig.subplots(1, 4)
+    panels = (("criterion", "validation FID (train split), log", "the stopping criterion"),
+              ("accuracy", "accuracy of samples (%)", "the evaluator on samples"),
+              ("kl_per_sample", "KL per crop (nats), log", "what the latent carries"),
+              ("mu_spread", "std of μ over crops", "posterior-mean spread"))  # fmt: skip
+    for r in runs:
+        c = r["curves"]
+        style = dict(color=colours[r["method"]], lw=1,
+                     ls="-" if r["method"].startswith("lp") else "--")  # fmt: skip
+        label = r["method"] if r["seed"] == 0 else None
+        for ax, (name, _, _) in zip(axes, panels):
+            scale = 100.0 if name == "accuracy" else 1.0
+            ax.plot(c["step"], scale * c[name], label=label, **style)
+            i = r["best_epoch"] - 1
+            ax.plot(c["step"][i], scale * c[name][i], "o", color=style["color"], ms=3)
+    for ax, (name, ylabel, title) in zip(axes, panels):
+        ax.set(xlabel="step", ylabel=ylabel, title=title)
+        if name in ("criterion", "kl_per_sample"):
+            ax.set_yscale("log")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7, ncol=2)
+    return fig
+
+
+def _register_curves():
+    for dataset in ("synthetic", "cmu"):
+        fid = f"actor_curves_{dataset}"
+
+        def draw(ctx: FigureContext, dataset=dataset) -> Figure:
+            return curves_figure(ctx, dataset)
+
+        draw.__name__ = fid
+        draw.__qualname__ = fid
+        globals()[fid] = register(fid, title=f"Learning curves of ACTOR ({dataset})")(draw)
+
+
+_register_curves()
 
 
 def _panel_style(ax, metric: str):
