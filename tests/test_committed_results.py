@@ -38,3 +38,53 @@ def test_fresh_records_have_their_runs_curves(dataset):
         val = c["validation_pa_mpjpe"][stage2]
         if run["best_epoch"] is not None:  # the kept epoch is the best one validated
             assert val[run["best_epoch"] - 1] == np.nanmin(val)
+
+
+@pytest.mark.parametrize("dataset", E.DATASETS)
+def test_fresh_records_match_the_code_that_computes_them(dataset):
+    """A committed record is current: its fingerprint is main's (config, data, code)."""
+    for table in (*E.TABLES, "table6"):
+        meta, _ = tables.load_results(RESULTS / f"{table}_{dataset}.json")
+        if "stale" in meta:
+            pytest.skip(f"{dataset}: records marked stale")
+        assert meta.get("fingerprint") == E.fingerprint(dataset), (
+            f"{table}_{dataset}.json was computed by other code, config or data than main's: "
+            f"recompute it (python3 tasks.py figures --only predictor_table1_{dataset} ...)"
+        )
+
+
+def test_editing_a_loss_constant_makes_the_records_stale(tmp_path):
+    """A copy of the package with one loss weight changed computes another fingerprint (its
+    records would be stale); rewording a docstring does not."""
+    import shutil
+    import subprocess
+    import sys
+
+    import actionkit
+
+    src = REPO_ROOT / "actionkit"
+
+    def fingerprint_of(edit) -> str:
+        root = tmp_path / f"copy{len(list(tmp_path.iterdir()))}"
+        skip = shutil.ignore_patterns("__pycache__", "data")
+        shutil.copytree(src, root / "actionkit", ignore=skip)
+        (root / "actionkit" / "data").symlink_to(src / "data")  # 40 MB not copied
+        for name, change in edit.items():
+            module = root / "actionkit" / "predict" / name
+            text = module.read_text(encoding="utf-8")
+            assert change(text) != text, name
+            module.write_text(change(text), encoding="utf-8")
+        code = "from actionkit.predict import experiments as E; print(E.fingerprint('synthetic'))"
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                             env={**__import__("os").environ, "PYTHONPATH": str(root)},
+                             check=True, cwd=root)  # fmt: skip
+        return out.stdout.strip()
+
+    main = E.fingerprint("synthetic")
+    assert actionkit.__file__.startswith(str(src))
+    weight = '"latent": 1.0'  # Eq. 8's weight in train.WEIGHTS
+    changed = fingerprint_of({"train.py": lambda t: t.replace(weight, '"latent": 2.0', 1)})
+    assert changed != main
+    reworded = fingerprint_of({"losses.py": lambda t: t.replace('"""The predictor',
+                                                                '"""The predictor,', 1)})
+    assert reworded == main

@@ -52,12 +52,51 @@ def _methods(table: str) -> list[str]:
     return list(E.TABLE6_ROWS) if table == "table6" else [m for m, _ in E.TABLES[table]]
 
 
+def committed_records(dataset: str, folder=None):
+    """``(records, accuracy, runs)`` from the committed files of ``dataset`` in ``folder``
+    (default ``figures/results`` of the checkout) when every table's and the curves
+    file's ``meta.fingerprint`` is the current one (:func:`actionkit.predict.experiments.
+    fingerprint`); else ``None`` (missing, stale or unreadable: recompute)."""
+    from .. import curves
+    from ..paths import REPO_ROOT
+    from ..predict import experiments as E
+    from ..predict import tables
+
+    folder = REPO_ROOT / "figures" / "results" if folder is None else folder
+    want = E.fingerprint(dataset, PRESET)
+    records, meta = {}, None
+    try:
+        for table in (*E.TABLES, "table6"):
+            meta, records[table] = tables.load_results(folder / f"{table}_{dataset}.json")
+            if meta.get("fingerprint") != want or "stale" in meta:
+                return None
+        doc = curves.load_curves(folder / f"predictor_curves_{dataset}.json")
+    except (OSError, ValueError):
+        return None
+    if doc["meta"].get("fingerprint") != want:
+        return None
+    return records, list(meta["recogniser_test_accuracy"]), doc["runs"]
+
+
 def dataset_records(ctx: FigureContext, dataset: str) -> dict:
-    """All tables' records of ``dataset`` (training what the cache lacks), written once per
-    process to ``results/`` and markdown in ``ctx.out_dir``."""
+    """All tables' records of ``dataset``, written once per process to ``results/`` and
+    markdown in ``ctx.out_dir``: the committed records when they are current
+    (:func:`committed_records`; not under ``--force``), else trained (what the cache
+    lacks)."""
     key = (id(ctx.cache), dataset)
     if key in _RECORDS:
         return _RECORDS[key]
+    if not ctx.force:
+        found = committed_records(dataset)
+        if found is not None:
+            print(f"predictor, {dataset}: the committed records in figures/results match this "
+                  f"checkout's code, config and data (fingerprint); drawn from them, nothing "
+                  f"trained (--force retrains)", flush=True)  # fmt: skip
+            _RECORDS[key] = found
+            if ctx.out_dir is not None:
+                _copy_committed(ctx, dataset)
+                _write_markdown(ctx, dataset, *found)
+            return found
     import jax
 
     from ..predict import experiments as E
@@ -71,6 +110,8 @@ def dataset_records(ctx: FigureContext, dataset: str) -> dict:
     meta = {
         "dataset": dataset,
         "preset": PRESET,
+        # what the numbers were computed from (config, data, code): a test keeps it main's
+        "fingerprint": E.fingerprint(dataset, PRESET),
         "seeds": list(E.SEEDS),
         "seeds_per_method": {m: list(E.seeds_of(m)) for m in E.VARIANTS},
         "recogniser_test_accuracy": acc,
@@ -87,7 +128,6 @@ def dataset_records(ctx: FigureContext, dataset: str) -> dict:
     }  # fmt: skip
     if ctx.out_dir is not None:
         from .. import curves
-        from .._io import atomic_open
         from ..predict.train import CURVES
 
         folder = ctx.out_dir / "results"
@@ -96,10 +136,38 @@ def dataset_records(ctx: FigureContext, dataset: str) -> dict:
             tables.write_results(folder / f"{table}_{dataset}.json", recs, meta)
         curves.write_curves(folder / f"predictor_curves_{dataset}.json", runs,
                             {k: v for k, v in meta.items() if k != "runs"}, CURVES)  # fmt: skip
-        with atomic_open(ctx.out_dir / f"predictor_tables_{dataset}.md") as fh:
-            fh.write(markdown(records, dataset, acc, runs))
+        _write_markdown(ctx, dataset, records, acc, runs)
     _RECORDS[key] = (records, acc, runs)
     return _RECORDS[key]
+
+
+def _result_files(dataset: str) -> list[str]:
+    from ..predict import experiments as E
+
+    return [f"{t}_{dataset}.json" for t in (*E.TABLES, "table6")] + [
+        f"predictor_curves_{dataset}.json"
+    ]
+
+
+def _copy_committed(ctx: FigureContext, dataset: str) -> None:
+    """The committed files into ``ctx.out_dir / "results"`` when that is another folder."""
+    from .._io import atomic_open
+    from ..paths import REPO_ROOT
+
+    src, dst = REPO_ROOT / "figures" / "results", ctx.out_dir / "results"
+    dst.mkdir(parents=True, exist_ok=True)
+    if dst.resolve() == src.resolve():
+        return
+    for name in _result_files(dataset):
+        with atomic_open(dst / name, "wb") as fh:
+            fh.write((src / name).read_bytes())
+
+
+def _write_markdown(ctx: FigureContext, dataset: str, records, acc, runs) -> None:
+    from .._io import atomic_open
+
+    with atomic_open(ctx.out_dir / f"predictor_tables_{dataset}.md") as fh:
+        fh.write(markdown(records, dataset, acc, runs))
 
 
 def markdown(records: dict, dataset: str, accuracy, runs=()) -> str:

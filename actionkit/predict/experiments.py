@@ -116,6 +116,36 @@ def seeds_of(name: str, seeds=SEEDS) -> tuple[int, ...]:
 TABLE6_ROWS = ("ground_truth", "recogniser", *(f"level_{round(100 * x)}" for x in LEVELS))
 
 
+# the packages a predictor record's numbers pass through (data, regressor, bank, model,
+# metrics); the students' stubs compute nothing the records hold
+FINGERPRINT_PACKAGES = ("actionkit.predict", "actionkit.memory", "actionkit.estimate",
+                        "actionkit.body", "actionkit.motion", "actionkit.metrics")  # fmt: skip
+
+
+def fingerprint(dataset: str, preset: str = "default") -> str:
+    """What ``dataset``'s committed predictor records were computed from
+    (:mod:`actionkit.fingerprint`): the preset, the variants and tables, the data files
+    (the body model, and the CMU clips) and the code of :data:`FINGERPRINT_PACKAGES`."""
+    import dataclasses
+
+    from .. import fingerprint as FP
+    from ..body.makehuman.build import BODY_FILE
+    from ..motion.cmu import CLIPS_FILE
+    from . import train as T
+
+    config = {
+        "dataset": dataset, "preset": preset, "seeds": list(SEEDS),
+        "train": dataclasses.asdict(T.TRAIN_PRESETS[preset]),
+        "variants": {k: dataclasses.asdict(v) for k, v in VARIANTS.items()},
+        "seeds_per_method": {k: list(seeds_of(k)) for k in VARIANTS},
+        "tables": {k: [list(r) for r in v] for k, v in TABLES.items()}, "levels": list(LEVELS),
+    }  # fmt: skip
+    modules = [m for m in FP.package_modules(*FINGERPRINT_PACKAGES)
+               if not m.endswith(".exercises")]  # fmt: skip
+    data = [BODY_FILE] + ([CLIPS_FILE] if dataset == "cmu" else [])
+    return FP.fingerprint(config, modules, data)
+
+
 def _key(seed: int, *names: str):
     from ..motion.observe import stable_id
 

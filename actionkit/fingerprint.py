@@ -1,0 +1,109 @@
+"""Fingerprints: what an expensive result was computed from, in 16 hex digits.
+
+A fingerprint hashes three things: the experiment's **config** (canonical JSON), the
+**data** it read (each file's sha256) and the **code** that computed it: the modules an
+experiment lists, each reduced to its syntax tree without docstrings, so that rewording a
+docstring or a comment, or reformatting, leaves it unchanged, and changing a constant, an
+expression or a default does not. A committed result whose recorded fingerprint equals
+the one computed from the checkout is current; any other is stale.
+
+The cache (:mod:`actionkit.cache`) keys its entries on raw source instead: it only costs a
+recompute, where a stale committed record would be a wrong number in a figure.
+"""
+
+from __future__ import annotations
+
+import ast
+import hashlib
+import importlib
+import importlib.util
+import json
+import os
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from types import ModuleType
+
+_DIGITS = 16
+
+
+def _strip_docstrings(tree: ast.AST) -> ast.AST:
+    for node in ast.walk(tree):
+        body = getattr(node, "body", None)
+        if (isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef))
+                and body and isinstance(body[0], ast.Expr)
+                and isinstance(body[0].value, ast.Constant)
+                and isinstance(body[0].value.value, str)):  # fmt: skip
+            node.body = body[1:] or [ast.Pass()]
+    return tree
+
+
+def source_digest(source: str, where: str = "source") -> str:
+    """sha256 of ``source``'s syntax tree without docstrings (comments and layout are not
+    in the tree either). A ``SyntaxError`` names ``where``."""
+    try:
+        tree = ast.parse(source)
+    except SyntaxError as e:
+        raise ValueError(f"{where}: not Python source ({e.msg}, line {e.lineno})") from None
+    dump = ast.dump(_strip_docstrings(tree), annotate_fields=True, include_attributes=False)
+    return hashlib.sha256(dump.encode()).hexdigest()
+
+
+def _module(mod) -> ModuleType:
+    if isinstance(mod, ModuleType):
+        return mod
+    if isinstance(mod, str):
+        return importlib.import_module(mod)
+    raise TypeError(f"modules: expected modules or module names, got {mod!r}")
+
+
+def package_modules(*packages: str) -> list[str]:
+    """Every module of the named packages (``"actionkit.predict"``, ...), sorted, found on
+    disk (a package's own ``__init__`` included), without importing them."""
+    out = []
+    for name in packages:
+        pkg = _module(name)
+        if not hasattr(pkg, "__path__"):
+            out.append(pkg.__name__)
+            continue
+        root = Path(pkg.__path__[0])
+        for path in sorted(root.rglob("*.py")):
+            rel = path.relative_to(root).with_suffix("")
+            parts = [p for p in rel.parts if p != "__init__"]
+            out.append(".".join([pkg.__name__, *parts]))
+    return sorted(set(out))
+
+
+def code_digest(modules: Iterable) -> str:
+    """One digest of the listed modules' trees (order and repeats do not matter)."""
+    names = sorted({m if isinstance(m, str) else m.__name__ for m in modules})
+    h = hashlib.sha256()
+    for name in names:
+        spec = importlib.util.find_spec(name)
+        if spec is None or not spec.origin or not os.path.isfile(spec.origin):
+            raise ValueError(f"modules: {name!r} has no source file")
+        text = Path(spec.origin).read_text(encoding="utf-8")
+        h.update(f"{name} {source_digest(text, spec.origin)}\n".encode())
+    return h.hexdigest()
+
+
+def file_digest(path) -> str:
+    """sha256 of a file's bytes."""
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def fingerprint(config: Mapping, modules: Iterable, data: Iterable = ()) -> str:
+    """The fingerprint of a result computed with ``config`` (JSON-able) by ``modules``
+    from the files ``data``."""
+    from .cache import canonical_config
+
+    doc = {
+        "config": canonical_config(dict(config)),
+        "code": code_digest(modules),
+        "data": sorted((Path(p).name, file_digest(p)) for p in data),
+    }
+    text = json.dumps(doc, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()[:_DIGITS]
