@@ -452,7 +452,7 @@ def test_prediction_turns_with_the_window(windows, frozen):
 
 
 def test_losses_are_per_frame_averages(windows, frozen):
-    """Eq. 7 and 8 are summed over their dimensions and divided by windows x frames."""
+    """Eq. 7 summed, Eq. 8 averaged over its dimensions; both divided by windows x frames."""
     model = M.init_predictor(TINY, jax.random.key(6))
     model.eval()
     batch = jax.tree.map(jnp.asarray, T.make_batch(windows, np.arange(6)))
@@ -466,7 +466,7 @@ def test_losses_are_per_frame_averages(windows, frozen):
     np.testing.assert_allclose(float(terms["parameter"]), param.mean(), rtol=1e-5)
     targets = model.encode(turned.est_pose[:, 1:], turned.est_betas[:, 1:],
                            turned.est_camera[:, 1:])  # fmt: skip
-    latent = sum(sq(p, t) for p, t in zip(out.latents, targets))
+    latent = sum(sq(p, t) / p.shape[-1] for p, t in zip(out.latents, targets))
     np.testing.assert_allclose(float(terms["latent"]), latent.mean(), rtol=1e-5)
 
 

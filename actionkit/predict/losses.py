@@ -1,16 +1,21 @@
 """The predictor's losses (Eq. 6-10) and what they read: the bank as arrays, batches of
 windows, and the frozen pieces (joint basis, bank, pose prior, skeleton classifier).
 
-**Losses** (:func:`loss_terms`), each a squared norm summed over its dimensions and over
-the frames 2…T, as Eq. 7-9 write them, summed over windows and divided by one shared
-constant, the number of (window, frame) pairs scored: Eq. 6's terms keep the paper's equal
-weights and every term is a per-frame average, so a gradient clip binds on outliers
-only. Weighted by :class:`~actionkit.predict.train.TrainConfig`'s ``weights``:
+**Losses** (:func:`loss_terms`), each a squared norm over the frames 2…T, as Eq. 7-9
+write them, summed over windows and divided by one shared constant, the number of
+(window, frame) pairs scored: Eq. 6's terms keep the paper's equal weights and every term
+is a per-frame average. θ, β, Π and the joints are summed over their dimensions; the
+latents (Eq. 8) are *averaged* over theirs, the "MSE" the paper's text names. Summed,
+the ~130 unit-variance latent dimensions are ~85 % of the loss, stage-2 gradient norms
+are ~40-400 and a clip at 10 binds on every step (measured; SGD at the paper's rate
+diverged with the clip at 200); averaged, the median norm is ~5, the clip binds on
+10-30 % of the steps and every variant predicts better (seed 0, both measured on the
+synthetic data). Weighted by :class:`~actionkit.predict.train.TrainConfig`'s ``weights``:
 
 - ``parameter`` (Eq. 7): θ, β, Π against the truth;
 - ``latent`` (Eq. 8): each predicted latent ``B̂_t`` against the encoding of the
   regressor's estimate of frame ``t``, ``B_t`` (gradient stopped on the target, so the
-  encoder cannot shrink both to zero);
+  encoder cannot shrink both to zero), the mean square over each latent's dimensions;
 - ``joints3d``, ``joints2d`` (Eq. 9): root-relative 3D joints in metres (from forward
   kinematics of θ̂, β̂, never the skinned mesh) and their projection by Π̂ against the
   observed 2D keypoints, weighted by visibility;
@@ -263,7 +268,8 @@ def loss_terms(
     targets = jax.lax.stop_gradient(
         model.encode(batch.est_pose[:, sl], batch.est_betas[:, sl], batch.est_camera[:, sl])
     )
-    terms["latent"] = per_frame(sum(_sq(p - t) for p, t in zip(out.latents, targets)))
+    mse = lambda p, t: jnp.mean(jnp.square(p - t), -1)  # noqa: E731
+    terms["latent"] = per_frame(sum(mse(p, t) for p, t in zip(out.latents, targets)))
     joints = _joints(frozen.basis, out.pose, out.betas)  # [B, T-1, 24, 3], heading frame
     truth = jax.lax.stop_gradient(
         _joints(frozen.basis, batch.pose[:, sl], jnp.broadcast_to(true_betas, out.betas.shape))

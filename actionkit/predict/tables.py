@@ -30,6 +30,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import textwrap
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 
@@ -303,7 +304,9 @@ def table_figure(rows, *, metric: str, dtw: bool, methods: Sequence[str], title:
 
     fig = Figure(figsize=(7.0, 3.6 + 0.22 * len(methods)), layout="constrained")
     ax, below = fig.subplots(2, 1, height_ratios=(3.0, 0.3 + 0.22 * len(methods)))
-    ax.set_title(title, fontsize=12, loc="left", color=TITLE_COLOR)
+    # on the figure, not the axes: the table's row labels push the axes right, and a
+    # long title set on them ran off the figure's edge
+    fig.suptitle(textwrap.fill(title, 72), x=0.01, ha="left", fontsize=12, color=TITLE_COLOR)
     for k, (m, color) in enumerate(zip(methods, colors)):
         have = [(h, cells[(m, int(h))]) for h in horizons if (m, int(h)) in cells]
         dodge = 0.12 * (k - (len(methods) - 1) / 2)  # a sideways nudge: the bars do not overlap

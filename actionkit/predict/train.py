@@ -9,12 +9,10 @@ here).
 model) on ``parameter``, autoencoding the regressor's estimate of every frame into the
 truth, for 6 epochs; stage 2 trains everything on the sum. SGD with Nesterov momentum 0.9,
 learning rate 0.01, 0.001 after 12 full stage-2 epochs (the paper's). Gradients are clipped
-to a global norm of 10 per branch (the kit's addition). With Eq. 6's equal weights the
-latent term (Eq. 8, summed over ~130 unit-variance latent dimensions) is most of the loss,
-and stage-2 gradient norms are ~40-400 (median ~70 on the synthetic data, measured): SGD at
-the paper's rate with the clip at 200 diverged (loss 126 -> 14,700 in 17 epochs), so the
-clip binds on nearly every stage-2 step and stage 2 is SGD with a fixed step length; each
-run records the share of steps it clipped (:data:`CURVES`).
+to a global norm of 10 per branch (the kit's addition); with the latent term averaged
+over its dimensions (:mod:`~actionkit.predict.losses`) it shortens 10-30 % of the
+stage-2 steps, the outliers; each run records the share of steps it clipped
+(:data:`CURVES`).
 
 **When to stop** (:class:`TrainConfig`): the paper trains 30 stage-2 epochs. The kit stops
 on the validation split instead: after every stage-2 epoch it scores the θ-only PA-MPJPE
