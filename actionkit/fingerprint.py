@@ -15,13 +15,12 @@ from __future__ import annotations
 
 import ast
 import hashlib
-import importlib
 import importlib.util
-import json
 import os
 from collections.abc import Iterable, Mapping
 from pathlib import Path
-from types import ModuleType
+
+from .cache import _dumps, _resolve_module, canonical_config
 
 _DIGITS = 16
 
@@ -48,20 +47,12 @@ def source_digest(source: str, where: str = "source") -> str:
     return hashlib.sha256(dump.encode()).hexdigest()
 
 
-def _module(mod) -> ModuleType:
-    if isinstance(mod, ModuleType):
-        return mod
-    if isinstance(mod, str):
-        return importlib.import_module(mod)
-    raise TypeError(f"modules: expected modules or module names, got {mod!r}")
-
-
 def package_modules(*packages: str) -> list[str]:
     """Every module of the named packages (``"actionkit.predict"``, ...), sorted, found on
     disk (a package's own ``__init__`` included), without importing them."""
     out = []
     for name in packages:
-        pkg = _module(name)
+        pkg = _resolve_module(name)
         if not hasattr(pkg, "__path__"):
             out.append(pkg.__name__)
             continue
@@ -98,12 +89,9 @@ def file_digest(path) -> str:
 def fingerprint(config: Mapping, modules: Iterable, data: Iterable = ()) -> str:
     """The fingerprint of a result computed with ``config`` (JSON-able) by ``modules``
     from the files ``data``."""
-    from .cache import canonical_config
-
     doc = {
         "config": canonical_config(dict(config)),
         "code": code_digest(modules),
         "data": sorted((Path(p).name, file_digest(p)) for p in data),
     }
-    text = json.dumps(doc, sort_keys=True, separators=(",", ":"))
-    return hashlib.sha256(text.encode()).hexdigest()[:_DIGITS]
+    return hashlib.sha256(_dumps(doc).encode()).hexdigest()[:_DIGITS]
