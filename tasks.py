@@ -62,6 +62,17 @@ def ensure_env(extras: str = EXTRAS) -> Path:
     return py
 
 
+def compile_cache_env() -> dict:
+    """The environment with JAX's persistent compilation cache in ``.cache/jax``: a
+    notebook's kernel, the figures and the tests compile the same steps again and again
+    (every student notebook repeats its solution's), and a compile of a training step
+    costs seconds. The compiled programs are the same, so are the numbers."""
+    env = dict(os.environ)
+    env.setdefault("JAX_COMPILATION_CACHE_DIR", str(ROOT / ".cache" / "jax"))
+    env.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0.5")
+    return env
+
+
 def main(argv: list[str]) -> int:
     if not argv or argv[0] not in ("figures", "test", "bench", "env", "lab", "notebooks"):
         print(__doc__)
@@ -69,20 +80,21 @@ def main(argv: list[str]) -> int:
     command, rest = argv[0], argv[1:]
     if command == "lab":
         py = ensure_env(",".join(sorted(set(EXTRAS.split(",")) | {"interactive"})))
-        return _run([py, "-m", "jupyter", "lab", str(ROOT / "notebooks"), *rest], cwd=ROOT)
+        return _run([py, "-m", "jupyter", "lab", str(ROOT / "notebooks"), *rest], cwd=ROOT,
+                    env=compile_cache_env())  # fmt: skip
     py = ensure_env()
     if command == "env":
         print(py)
         return 0
     if command in ("figures", "notebooks"):
-        return _run([py, "-m", "actionkit", command, *rest], cwd=ROOT)
+        return _run([py, "-m", "actionkit", command, *rest], cwd=ROOT, env=compile_cache_env())
     if command == "bench":
         status = 0
         for script in sorted((ROOT / "benchmarks").glob("bench_*.py")):
             status |= _run([py, script, *rest], cwd=ROOT)
         return status
     # notebooks under nbval show static images: the same cells give live widgets in a lab
-    env = {**os.environ, "ACTIONKIT_VIEWER": "static"}
+    env = {**compile_cache_env(), "ACTIONKIT_VIEWER": "static"}
     return _run(
         [py, "-m", "pytest", "tests", "notebooks", "--nbval", "--nbval-current-env",
          "--nbval-sanitize-with", "notebooks/sanitize.cfg", "--nbval-cell-timeout", "900",

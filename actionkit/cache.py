@@ -5,9 +5,10 @@ first ``actionkit figures`` run computes and stores the result, later runs only
 redraw, and ``actionkit figures --force`` recomputes.
 
 An entry's key is a sha256 over a canonical JSON of the result's ``name``, its
-``config`` and a *code version*: a hash of the source files of the modules that
-compute it plus ``actionkit.__version__``. Editing that code, or the config,
-therefore misses the old entry instead of returning a stale result.
+``config`` and a *code version*: a hash of the modules that compute it (their
+syntax trees, docstrings out) plus ``actionkit.__version__``. Editing that code, or
+the config, therefore misses the old entry instead of returning a stale result;
+rewording a docstring or a comment does not.
 
 Layout: ``ROOT/NAME/KEY.npz`` holds the value and ``ROOT/NAME/KEY.json`` says,
 for humans (and for the figures' time estimate), what it is and how long it
@@ -23,6 +24,7 @@ comes from the format, which holds data only.
 
 from __future__ import annotations
 
+import ast
 import dataclasses
 import datetime
 import hashlib
@@ -114,8 +116,32 @@ def _resolve_module(mod) -> ModuleType:
     raise TypeError(f"code: expected modules or module names, got {mod!r}")
 
 
+def _strip_docstrings(tree: ast.AST) -> ast.AST:
+    for node in ast.walk(tree):
+        body = getattr(node, "body", None)
+        if (isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef))
+                and body and isinstance(body[0], ast.Expr)
+                and isinstance(body[0].value, ast.Constant)
+                and isinstance(body[0].value.value, str)):  # fmt: skip
+            node.body = body[1:] or [ast.Pass()]
+    return tree
+
+
+def source_digest(source: str, where: str = "source") -> str:
+    """sha256 of ``source``'s syntax tree without docstrings (comments and layout are not
+    in the tree either). A ``SyntaxError`` names ``where``."""
+    try:
+        tree = ast.parse(source)
+    except SyntaxError as e:
+        raise ValueError(f"{where}: not Python source ({e.msg}, line {e.lineno})") from None
+    dump = ast.dump(_strip_docstrings(tree), annotate_fields=True, include_attributes=False)
+    return hashlib.sha256(dump.encode()).hexdigest()
+
+
 def code_version(modules: Iterable = (), compute: Callable | None = None) -> str:
     """Hash of the source of ``modules`` (objects or names) and of ``actionkit.__version__``.
+    A module counts by its syntax tree without docstrings (:func:`source_digest`): a
+    reworded docstring or comment keeps every entry, a changed expression does not.
 
     A module without a source file (``__main__`` in a notebook) contributes
     ``compute``'s own source instead, which is the best stand-in available.
@@ -128,7 +154,7 @@ def code_version(modules: Iterable = (), compute: Callable | None = None) -> str
         h.update(f"module {name}\n".encode())
         path = getattr(mod, "__file__", None)
         if path and os.path.exists(path):
-            h.update(Path(path).read_bytes())
+            h.update(source_digest(Path(path).read_text(encoding="utf-8"), path).encode())
         elif compute is not None:
             try:
                 h.update(inspect.getsource(compute).encode())

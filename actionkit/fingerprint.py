@@ -7,44 +7,21 @@ docstring or a comment, or reformatting, leaves it unchanged, and changing a con
 expression or a default does not. A committed result whose recorded fingerprint equals
 the one computed from the checkout is current; any other is stale.
 
-The cache (:mod:`actionkit.cache`) keys its entries on raw source instead: it only costs a
-recompute, where a stale committed record would be a wrong number in a figure.
+The cache (:mod:`actionkit.cache`) keys its entries on the same trees
+(:func:`~actionkit.cache.source_digest`).
 """
 
 from __future__ import annotations
 
-import ast
 import hashlib
 import importlib.util
 import os
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 
-from .cache import _dumps, _resolve_module, canonical_config
+from .cache import _dumps, _resolve_module, canonical_config, source_digest
 
 _DIGITS = 16
-
-
-def _strip_docstrings(tree: ast.AST) -> ast.AST:
-    for node in ast.walk(tree):
-        body = getattr(node, "body", None)
-        if (isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef))
-                and body and isinstance(body[0], ast.Expr)
-                and isinstance(body[0].value, ast.Constant)
-                and isinstance(body[0].value.value, str)):  # fmt: skip
-            node.body = body[1:] or [ast.Pass()]
-    return tree
-
-
-def source_digest(source: str, where: str = "source") -> str:
-    """sha256 of ``source``'s syntax tree without docstrings (comments and layout are not
-    in the tree either). A ``SyntaxError`` names ``where``."""
-    try:
-        tree = ast.parse(source)
-    except SyntaxError as e:
-        raise ValueError(f"{where}: not Python source ({e.msg}, line {e.lineno})") from None
-    dump = ast.dump(_strip_docstrings(tree), annotate_fields=True, include_attributes=False)
-    return hashlib.sha256(dump.encode()).hexdigest()
 
 
 def package_modules(*packages: str) -> list[str]:

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import actor_toys
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from flax import nnx
 
 from actionkit.actor import body as B
 from actionkit.actor import data as D
@@ -13,12 +15,12 @@ from actionkit.actor import model as M
 from actionkit.actor import rows as R
 from actionkit.actor import train as T
 
-C = 3  # classes of the toy data
+C = actor_toys.C
 
 
 @pytest.fixture(scope="module")
 def config():
-    return M.ActorConfig(num_classes=C, max_frames=24, latent=16, ff=32, heads=2, layers=1)
+    return actor_toys.config()
 
 
 @pytest.fixture(scope="module")
@@ -28,24 +30,12 @@ def actor(config):
 
 @pytest.fixture(scope="module")
 def body():
-    from actionkit.body.makehuman.build import load_body
-
-    return B.motion_body(load_body(), num_vertices=32)
+    return actor_toys.body()
 
 
 @pytest.fixture(scope="module")
 def motions():
-    rng = np.random.default_rng(0)
-    rows, labels = [], []
-    for c in range(C):
-        for _ in range(3):
-            t = int(rng.integers(20, 40))
-            pose = (0.3 * rng.standard_normal((1, 72)) * (c + 1) / C
-                    + 0.05 * rng.standard_normal((t, 72))).astype(np.float32)  # fmt: skip
-            transl = np.cumsum(0.01 * rng.standard_normal((t, 3)), axis=0).astype(np.float32)
-            rows.append(R.motion_rows(pose, transl))
-            labels.append(c)
-    return D.motions_from_rows(rows, labels)
+    return actor_toys.motions()
 
 
 def _batch(n=4, t=24, seed=1):
@@ -108,8 +98,8 @@ def test_vertex_loss_gradient_is_the_body_models(body):
     def loss(vertices):
         return lambda x: jnp.sum((vertices(x) - target) ** 2)
 
-    ours = jax.grad(loss(lambda x: B.to_vertices(body, x, translate=False)))(x)
-    theirs = jax.grad(loss(textbook))(x)
+    ours = jax.jit(jax.grad(loss(lambda x: B.to_vertices(body, x, translate=False))))(x)
+    theirs = jax.jit(jax.grad(loss(textbook)))(x)
     np.testing.assert_allclose(ours, theirs, atol=2e-4 * float(jnp.abs(theirs).max()))
 
 
@@ -213,10 +203,11 @@ def test_one_step_lowers_the_loss(motions, body, config):
     """Training from one key: the loss on a fixed batch falls after a few AdamW steps."""
     tc = T.TrainConfig(steps=1, batch_size=4, min_frames=10, max_frames=24)
     x, mask, y = D.sample_batch(motions, jax.random.key(9), 8, 24, 10, C)
+    fixed = nnx.jit(lambda m: T.loss(m, body, x, mask, y, None)[0])
     model0 = T.init_actor(config, jax.random.split(jax.random.key(11))[0])
-    before = float(T.loss(model0, body, x, mask, y, None)[0])
+    before = float(fixed(model0))
     model1, hist = T.train_actor(motions, body, config, jax.random.key(11), config=tc)
-    after = float(T.loss(model1, body, x, mask, y, None)[0])
+    after = float(fixed(model1))
     assert hist["loss"].shape == (1,)
     assert after < before
 
@@ -247,7 +238,9 @@ def test_precomputed_targets_keep_the_loss_and_gradient(motions, body, actor):
         return T.loss(nnx.merge(graphdef, p, rest, copy=True), body, x, mask, y, None,
                       v_true=v)[0]  # fmt: skip
 
-    (a, ga), (b, gb) = (jax.value_and_grad(value)(params, v) for v in (None, v_true))
+    # jitted: eager, the frame-minor kinematics' many small ops took a minute
+    grad = jax.jit(jax.value_and_grad(value))
+    (a, ga), (b, gb) = (grad(params, v) for v in (None, v_true))
     np.testing.assert_allclose(float(b), float(a), rtol=1e-5)
     flat_a, flat_b = jax.tree.leaves(ga), jax.tree.leaves(gb)
     scale = max(float(jnp.max(jnp.abs(g))) for g in flat_a)

@@ -2,44 +2,31 @@
 
 from __future__ import annotations
 
+import actor_toys
 import jax
 import numpy as np
 import pytest
 
-from actionkit.actor import body as B
-from actionkit.actor import data as D
 from actionkit.actor import fit as F
 from actionkit.actor import model as M
-from actionkit.actor import rows as R
 from actionkit.actor import train as T
 
-C = 3
+C = actor_toys.C
 
 
 @pytest.fixture(scope="module")
 def config():
-    return M.ActorConfig(num_classes=C, max_frames=24, latent=16, ff=32, heads=2, layers=1)
+    return actor_toys.config()
 
 
 @pytest.fixture(scope="module")
 def body():
-    from actionkit.body.makehuman.build import load_body
-
-    return B.motion_body(load_body(), num_vertices=32)
+    return actor_toys.body()
 
 
 @pytest.fixture(scope="module")
 def motions():
-    rng = np.random.default_rng(0)
-    rows, labels = [], []
-    for c in range(C):
-        for _ in range(3):
-            t = int(rng.integers(20, 40))
-            pose = (0.3 * rng.standard_normal((1, 72)) * (c + 1) / C
-                    + 0.05 * rng.standard_normal((t, 72))).astype(np.float32)  # fmt: skip
-            rows.append(R.motion_rows(pose, np.zeros((t, 3), np.float32)))
-            labels.append(c)
-    return D.motions_from_rows(rows, labels)
+    return actor_toys.motions()
 
 
 def _tc(**kw):

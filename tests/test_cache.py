@@ -64,6 +64,9 @@ def test_key_follows_the_code_version(tmp_path, monkeypatch):
     cache.get_or_compute("model", {}, compute, code=[module])
     cache.get_or_compute("model", {}, compute, code=[module])
     assert compute.calls == 1
+    src.write_text('"""Reworded."""\n# a comment\nLR = (0.1)\n')  # the same syntax tree
+    cache.get_or_compute("model", {}, compute, code=[module])
+    assert compute.calls == 1
     src.write_text("LR = 0.2\n")  # the code the result depends on changed
     cache.get_or_compute("model", {}, compute, code=[module])
     assert compute.calls == 2

@@ -199,6 +199,21 @@ def test_estimate_counts_missing_cached_results_and_says_when_it_guesses(tmp_pat
     assert "02:37 left, 1 never timed: a guess" in err
 
 
+def test_estimate_counts_a_result_two_figures_share_once(tmp_path, capsys):
+    out = tmp_path / "out"
+    out.mkdir()
+    shared = {"name": "model", "key": "0" * 64, "compute_s": 100.0}
+    old = [{"id": f"test_{n}", "wall_time_s": 1.0, "draw_time_s": 1.0, "cache": [shared]}
+           for n in ("first", "second")]  # fmt: skip
+    (out / "MANIFEST.json").write_text(json.dumps({"figures": old}))
+    with registered(test_first=tiny, test_second=tiny):
+        make_figures(out_dir=out, cache_dir=tmp_path / "c", progress=True,
+                     only=["test_first", "test_second"])  # fmt: skip
+    err = capsys.readouterr().err
+    # the first computes the model (101 s), the second reads it (1 s): not 202 s
+    assert "~01:42 left" in err and "03:22" not in err
+
+
 def test_estimate_of_a_cached_figure_is_its_drawing_time(tmp_path, capsys):
     out = tmp_path / "out"
     calls = []

@@ -186,14 +186,27 @@ def crop_targets(body: MotionBody, targets, index, turn):
     return turned(body, targets[index], turn)
 
 
-@functools.cache
 def make_optimizer(config: TrainConfig):
-    """AdamW for ``config`` (cached: the same object for equal configs, so every run of a
-    process reuses one compiled step). Its learning rate is an entry of the optimiser's
-    state (``optax.inject_hyperparams``), so each model of a lockstep can drop its own
+    """AdamW for ``config``. Its learning rate is an entry of the optimiser's state
+    (``optax.inject_hyperparams``), so each model of a lockstep can drop its own
     (:meth:`Lockstep.scale_learning_rate`) without a new compile."""
-    return optax.inject_hyperparams(optax.adamw)(learning_rate=config.learning_rate,
-                                                 weight_decay=config.weight_decay)  # fmt: skip
+    return _adamw(float(config.learning_rate), float(config.weight_decay))
+
+
+@functools.cache
+def _adamw(learning_rate: float, weight_decay: float):
+    # one object per rate and decay, whatever else the configs say: every run of a process
+    # with them reuses one compiled step
+    return optax.inject_hyperparams(optax.adamw)(learning_rate=learning_rate,
+                                                 weight_decay=weight_decay)  # fmt: skip
+
+
+def sampling(config: TrainConfig) -> TrainConfig:
+    """What of ``config`` a training step reads (its crops: batch size and durations),
+    the rest at the defaults: the step's static argument, so runs that differ only in
+    length or stopping share its compile."""
+    return TrainConfig(batch_size=config.batch_size, min_frames=config.min_frames,
+                       max_frames=config.max_frames)  # fmt: skip
 
 
 # --- one step -----------------------------------------------------------------------------
@@ -390,7 +403,7 @@ class Lockstep(NamedTuple):
         params, opt_state, terms = train_steps(
             self.params, self.opt_state, self.rest, self.motions, self.rows, body, self.keys,
             self.weights, self.targets, first, graphdef=self.graphdef, tx=self.tx,
-            config=config, num_classes=num_classes, steps=steps,
+            config=sampling(config), num_classes=num_classes, steps=steps,
         )  # fmt: skip
         return self._replace(params=params, opt_state=opt_state), terms
 

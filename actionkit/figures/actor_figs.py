@@ -24,7 +24,7 @@ import math
 import numpy as np
 from matplotlib.figure import Figure
 
-from .registry import FigureContext, register
+from .registry import FigureContext, register, register_bound
 from .style import TITLE_COLOR
 
 PRESET = "default"
@@ -233,14 +233,8 @@ def curves_figure(ctx: FigureContext, dataset: str) -> Figure:
 
 def _register_curves():
     for dataset in ("synthetic", "cmu"):
-        fid = f"actor_curves_{dataset}"
-
-        def draw(ctx: FigureContext, dataset=dataset) -> Figure:
-            return curves_figure(ctx, dataset)
-
-        draw.__name__ = fid
-        draw.__qualname__ = fid
-        globals()[fid] = register(fid, title=f"Learning curves of ACTOR ({dataset})")(draw)
+        register_bound(f"actor_curves_{dataset}", curves_figure, dataset, namespace=globals(),
+                       title=f"Learning curves of ACTOR ({dataset})")
 
 
 _register_curves()
@@ -340,14 +334,8 @@ def _register_tables():
             ("sweep", sweep_figure, "ACTOR's loss-weight sweep (the seed's Figure 2)"),
             ("sources", sources_figure, "Real vs Real*: ACTOR on true and estimated poses"),
         ):
-            fid = f"actor_{name}_{dataset}"
-
-            def draw(ctx, fn=fn, dataset=dataset):
-                return fn(ctx, dataset)
-
-            draw.__name__ = fid
-            draw.__doc__ = fn.__doc__
-            globals()[fid] = register(fid, title=f"{title} ({dataset})")(draw)
+            register_bound(f"actor_{name}_{dataset}", fn, dataset, namespace=globals(),
+                           title=f"{title} ({dataset})")
 
 
 _register_tables()

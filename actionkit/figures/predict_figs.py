@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.figure import Figure
 
-from .registry import FigureContext, register
+from .registry import FigureContext, register, register_bound
 from .style import TITLE_COLOR
 
 PRESET = "default"
@@ -239,14 +239,8 @@ def table_figure(ctx: FigureContext, table: str, dataset: str) -> Figure:
 def _register_tables():
     for table in TABLE_TITLES:
         for dataset in ("synthetic", "cmu"):
-            fid = f"predictor_{table}_{dataset}"
-
-            def draw(ctx: FigureContext, table=table, dataset=dataset) -> Figure:
-                return table_figure(ctx, table, dataset)
-
-            draw.__name__ = fid
-            draw.__qualname__ = fid
-            globals()[fid] = register(fid, title=f"{TABLE_TITLES[table]} ({dataset})")(draw)
+            register_bound(f"predictor_{table}_{dataset}", table_figure, table, dataset,
+                           namespace=globals(), title=f"{TABLE_TITLES[table]} ({dataset})")
 
 
 _register_tables()
@@ -297,14 +291,8 @@ def curves_figure(ctx: FigureContext, dataset: str) -> Figure:
 
 def _register_curves():
     for dataset in ("synthetic", "cmu"):
-        fid = f"predictor_curves_{dataset}"
-
-        def draw(ctx: FigureContext, dataset=dataset) -> Figure:
-            return curves_figure(ctx, dataset)
-
-        draw.__name__ = fid
-        draw.__qualname__ = fid
-        globals()[fid] = register(fid, title=f"Learning curves of the predictor ({dataset})")(draw)
+        register_bound(f"predictor_curves_{dataset}", curves_figure, dataset, namespace=globals(),
+                       title=f"Learning curves of the predictor ({dataset})")
 
 
 _register_curves()

@@ -107,6 +107,22 @@ def register(id: str, *, seed: int = 0, title: str = "", dpi: int = DEFAULT_DPI)
     return decorator
 
 
+def register_bound(id: str, fn: Callable, *args, namespace: dict, title: str = "", **kw):
+    """Register ``fn(ctx, *args)`` as figure ``id``: one drawing function serves a family
+    of figures (a table per dataset, say). The bound function is named ``id``, lives in
+    ``fn``'s module and is put in ``namespace`` (that module's ``globals()``) under ``id``,
+    so ``module:id`` names it in the manifest and a reload re-registers it in place."""
+
+    def draw(ctx: FigureContext):
+        return fn(ctx, *args)
+
+    draw.__name__ = draw.__qualname__ = id
+    draw.__module__ = fn.__module__
+    draw.__doc__ = fn.__doc__
+    namespace[id] = register(id, title=title, **kw)(draw)
+    return draw
+
+
 def unregister(id: str) -> None:
     """Remove figure ``id`` (tests register throwaway figures and clean up after)."""
     _REGISTRY.pop(id, None)

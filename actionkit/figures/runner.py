@@ -254,20 +254,27 @@ def _interrupts_held():
 # --- estimates ---------------------------------------------------------------------------------
 
 
-def _estimate(entry: dict | None, cache, force: bool) -> float | None:
-    """Seconds a figure should take now, from its last entry; ``None`` when unknown."""
+def _estimate(entry: dict | None, cache, force: bool, charged: set | None = None) -> float | None:
+    """Seconds a figure should take now, from its last entry; ``None`` when unknown.
+
+    A missing cache entry adds its compute time. With ``charged`` (the entries already
+    counted for figures drawn before), an entry several figures share counts once: the
+    first figure computes it, the others read it."""
     if entry is None or not isinstance(entry.get("wall_time_s"), int | float):
         return None
     seconds = float(entry.get("draw_time_s", entry["wall_time_s"]))
     for used in entry.get("cache", []) or []:
         if not isinstance(used, dict):
             return None
-        missing = force or not cache.has(str(used.get("name")), str(used.get("key")))
-        if missing:
+        name_key = (str(used.get("name")), str(used.get("key")))
+        missing = force or not cache.has(*name_key)
+        if missing and (charged is None or name_key not in charged):
             cost = used.get("compute_s")
             if not isinstance(cost, int | float):
                 return None  # it must be computed, and nobody timed that
             seconds += float(cost)
+            if charged is not None:
+                charged.add(name_key)
     return seconds
 
 
@@ -403,6 +410,9 @@ def make_figures(
     order = sorted(range(len(specs)), key=lambda i: (estimates[specs[i].id] is None,
                                                      estimates[specs[i].id] or 0.0, i))  # fmt: skip
     specs = [specs[i] for i in order]
+    # the time left: in drawing order, a result several figures share is computed once
+    charged: set = set()
+    estimates = {s.id: _estimate(old.get(s.id), cache, force, charged) for s in specs}
 
     versions = library_versions()  # per entry: an --only run may mix old and new entries
     entries: dict[str, dict] = {}
