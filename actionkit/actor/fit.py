@@ -2,7 +2,7 @@
 
 :func:`fit_actors` trains ``K`` models in lockstep (:class:`~actionkit.actor.train.Lockstep`)
 and every :attr:`~actionkit.actor.train.TrainConfig.eval_every` steps hands the models to
-a ``validate`` callable (the chapter's: :func:`actionkit.actor.experiments.validator`),
+a ``validate`` callable (the chapter's: :func:`actionkit.actor.runs.validator`),
 which returns one number per model and name; its ``"criterion"`` (lower is better) decides.
 
 With ``early_stop`` each model keeps the parameters of its best validation; once

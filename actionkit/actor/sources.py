@@ -4,7 +4,7 @@ The memory-bank chapter's split plans decide the clips (:mod:`actionkit.motion.s
 experiment ``"actor"``): ACTOR trains on the training split and is scored on the test split;
 a class is kept when both hold a clip of at least :data:`~actionkit.motion.splits.ACTOR_FRAMES`
 frames (on CMU, ``run`` has none and drops out). The true poses of the validation split
-decide when training stops (:func:`actionkit.actor.experiments.validator`); the estimated
+decide when training stops (:func:`actionkit.actor.runs.validator`); the estimated
 sources have no validation split (their models stop on the true poses' criterion).
 
 CMU clips are observed by the synthetic camera model first, so that the estimators have
