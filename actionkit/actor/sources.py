@@ -147,7 +147,8 @@ def cached_motions(dataset: str, cache=None, preset: str = "default", *,
 
     from . import rows
 
-    code = [rows, prior, refine, regressor, results, train, observe, sources, splits]
+    # this module too: its compute() decides which clip gets which estimate
+    code = [rows, prior, refine, regressor, results, train, observe, sources, splits, __name__]
     value = cache.get_or_compute(f"actor_estimated_{dataset}_{preset}", settings, compute,
                                  code=code)  # fmt: skip
     est_classes, motions = _load(value, dataset, SOURCES[1:])
