@@ -32,6 +32,17 @@ def test_a_seed_trains_the_grid_then_each_estimated_source_at_one_one():
     assert X.source_name("regressor", False) == "actor*regressor"
 
 
+def test_the_first_sweep_seeds_train_the_grid_the_others_one_one():
+    cfg = X.ExperimentConfig(seeds=3, sweep_seeds=2)
+    assert X.seed_members(cfg, 0) == X.seed_members(cfg, 1) == X.members()
+    assert X.seed_members(cfg, 2) == (("true", (1.0, 1.0)), *X.members()[9:])
+    assert X.seed_members(cfg, 2, sources=False) == (("true", (1.0, 1.0)),)
+    assert X.seed_members(X.ExperimentConfig(seeds=3), 2) == X.members()  # None: all seeds
+    for bad in (0, 4, 1.5, True):
+        with pytest.raises(ValueError, match="sweep_seeds"):
+            X.ExperimentConfig(seeds=3, sweep_seeds=bad)
+
+
 def test_records_hold_the_mean_and_the_interval_over_repetitions():
     rng = np.random.default_rng(0)
     scores = [{m: float(v) for m, v in zip(E.SCORES, rng.random(len(E.SCORES)))}

@@ -85,6 +85,9 @@ class ExperimentConfig:
       dataset_steps: ``((dataset, steps), ...)``: datasets that train for other than the
         preset's steps (:func:`train_config`).
       seeds: training seeds (and evaluation seeds of the Real rows).
+      sweep_seeds: how many of them train the sweep's eight cells off ``(1, 1)``
+        (:func:`members`); ``None``: all. ``(1, 1)`` and the estimated sources train every
+        seed.
       repetitions: evaluations per seed.
       per_class: motions generated (or real crops drawn) per class and repetition.
       reference_per_class: real crops per class whose features FID compares against
@@ -97,6 +100,7 @@ class ExperimentConfig:
     model: str = "default"
     train: str = "default"
     seeds: int = 3
+    sweep_seeds: int | None = None
     repetitions: int = 20
     per_class: int = 30
     reference_per_class: int = 100
@@ -121,6 +125,11 @@ class ExperimentConfig:
             v = getattr(self, name)
             if not isinstance(v, int) or isinstance(v, bool) or v < 1:
                 raise ValueError(f"{name}: expected a positive int, got {v!r}")
+        n = self.sweep_seeds
+        if n is not None and (not isinstance(n, int) or isinstance(n, bool)
+                              or not 1 <= n <= self.seeds):  # fmt: skip
+            raise ValueError(f"sweep_seeds: expected None or an int in 1..seeds={self.seeds}, "
+                             f"got {n!r}")  # fmt: skip
         if self.per_class < 2:
             raise ValueError(f"per_class: expected >= 2 (multimodality pairs two motions of a "
                              f"class), got {self.per_class}")  # fmt: skip
@@ -138,8 +147,9 @@ PRESETS = {
         recogniser_per_class=60,
         recogniser_steps=300,
     ),  # fmt: skip
-    # both datasets train to the validation criterion (TRAIN_PRESETS["default"])
-    "default": ExperimentConfig(),
+    # both datasets train to the validation criterion (TRAIN_PRESETS["default"]); the
+    # eight cells off (1, 1) train 2 seeds of 3 (one seed's 11 models take ~50 min here)
+    "default": ExperimentConfig(sweep_seeds=2),
     "full": ExperimentConfig(
         model="full",
         train="full",
@@ -168,10 +178,11 @@ def preset(name: str) -> ExperimentConfig:
 # --- training groups --------------------------------------------------------------------
 
 
-def members(sources: bool = True) -> tuple:
+def members(sources: bool = True, sweep: bool = True) -> tuple:
     """The models one seed trains, as ``(source, (λ_P, λ_V))``: the sweep's cells on the
-    true poses, then ``(1, 1)`` on each estimated source when ``sources``."""
-    out = [("true", c) for c in CELLS]
+    true poses (only ``(1, 1)`` unless ``sweep``), then ``(1, 1)`` on each estimated
+    source when ``sources``."""
+    out = [("true", c) for c in (CELLS if sweep else ((1.0, 1.0),))]
     if sources:
         out += [(s, (1.0, 1.0)) for s in SOURCES[1:]]
     return tuple(out)
@@ -189,6 +200,13 @@ def dataset_motions(dataset: str, config: ExperimentConfig, cache, *, sources: b
     return classes, {"true": true}
 
 
+def seed_members(config: ExperimentConfig, seed: int, sources: bool = True) -> tuple:
+    """:func:`members` of seed ``seed``: the whole sweep for the first
+    ``config.sweep_seeds`` seeds, ``(1, 1)`` alone (and the sources) after."""
+    n = config.seeds if config.sweep_seeds is None else config.sweep_seeds
+    return members(sources, sweep=seed < n)
+
+
 def seed_models(dataset: str, seed: int, config: ExperimentConfig | str = "default", cache=None,
                 *, sources: bool = True, progress: bool = False) -> dict:  # fmt: skip
     """One seed's models as :func:`run_dataset` trains them (read from the cache once it
@@ -199,9 +217,9 @@ def seed_models(dataset: str, seed: int, config: ExperimentConfig | str = "defau
     _, motions = dataset_motions(dataset, config, cache, sources=sources, progress=progress)
     body = motion_body(load_body())
     ev = evaluator(dataset, motions["true"], body, config, cache, progress=progress)
-    return trained(dataset, {s: m["train"] for s, m in motions.items()}, body, members(sources),
-                   seed, config, ev, motions["true"]["validation"], cache,
-                   progress=progress)  # fmt: skip
+    return trained(dataset, {s: m["train"] for s, m in motions.items()}, body,
+                   seed_members(config, seed, sources), seed, config, ev,
+                   motions["true"]["validation"], cache, progress=progress)  # fmt: skip
 
 
 # --- scoring ------------------------------------------------------------------------------
@@ -324,9 +342,9 @@ def run_dataset(
         from tqdm.auto import tqdm
 
         bar = tqdm(total=config.seeds, desc=f"ACTOR experiments, {dataset}", unit="seed")
-    group = members(sources)
     splits = {src: m["train"] for src, m in motions.items()}
     for s in range(config.seeds):
+        group = seed_members(config, s, sources)
         models, fit = trained(dataset, splits, body, group, s, config, ev,
                               motions["true"]["validation"], cache, progress=progress,
                               with_fit=True)  # fmt: skip
@@ -360,6 +378,7 @@ def run_dataset(
             "generated_per_class": config.per_class, "real_per_class": config.per_class,
             "reference_per_class": config.reference_per_class,
             "seeds": config.seeds, "repetitions": config.repetitions,
+            "sweep_seeds": config.seeds if config.sweep_seeds is None else config.sweep_seeds,
             "vertices": int(body.vertices.shape[0]),
             "model": dataclasses.asdict(_model_config(config, len(classes))),
             "train": dataclasses.asdict(train_config(config, dataset))}  # fmt: skip

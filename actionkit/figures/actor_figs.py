@@ -132,8 +132,9 @@ def markdown(out: dict, dataset: str) -> str:
     heads = " | ".join(f"{m} {ARROWS[m]}" for m in SCORES)
     lines = [
         f"# ACTOR on {dataset} (preset {PRESET})", "",
-        f"Classes: {', '.join(meta['classes'])}. Each cell: mean over {meta['seeds']} "
-        f"training seeds ± the Student-t 95 % half-width over seeds (it covers training and "
+        f"Classes: {', '.join(meta['classes'])}. Each cell: the mean over training "
+        f"{seeds_text(meta['seeds'], meta.get('sweep_seeds'))} ± the Student-t 95 % "
+        f"half-width over seeds (it covers training and "
         f"evaluation noise); each seed's value is the mean of {meta['repetitions']} "
         f"evaluations of {meta['generated_per_class']} generated motions per class at "
         f"{meta['frames']} frames (the Real rows: as many random real test crops). FID "
@@ -260,10 +261,19 @@ def _real_band(ax, row, scale: float, label: str = "Real"):
 def sweep_figure(ctx: FigureContext, dataset: str) -> Figure:
     """The seed's Figure 2 at toy scale: a panel per metric, a bar per ``(λ_P, λ_V)``."""
     out = dataset_results(ctx, dataset)
-    return draw_sweep(out["sweep"], dataset, out["meta"]["seeds"])
+    meta = out["meta"]
+    return draw_sweep(out["sweep"], dataset, meta["seeds"], meta.get("sweep_seeds"))
 
 
-def draw_sweep(records, dataset: str, seeds: int) -> Figure:
+def seeds_text(seeds: int, sweep_seeds: int | None = None) -> str:
+    """``"3 seeds"``, or ``"3 seeds (2 for the cells off (1, 1))"`` when fewer seeds train
+    the rest of the sweep."""
+    if sweep_seeds is None or sweep_seeds == seeds:
+        return f"{seeds} seeds"
+    return f"{seeds} seeds ({sweep_seeds} for the cells off (1, 1))"
+
+
+def draw_sweep(records, dataset: str, seeds: int, sweep_seeds: int | None = None) -> Figure:
     """:func:`sweep_figure` from the sweep's records (e.g. read from ``results/``)."""
     from ..actor import experiments as X
     from ..actor.evaluate import SCORES
@@ -291,7 +301,7 @@ def draw_sweep(records, dataset: str, seeds: int) -> Figure:
     axes[0].set_xlabel("(λ_P, λ_V); bar colour: λ_V", fontsize=8)
     axes[0].legend(fontsize=7, loc="lower right", frameon=False)
     fig.suptitle(f"ACTOR's loss weights on {dataset}: mean ± 95 % CI over "
-                 f"{seeds} seeds, (1, 1) outlined in red, Real as a band",
+                 f"{seeds_text(seeds, sweep_seeds)}, (1, 1) outlined in red, Real as a band",
                  x=0.01, ha="left", fontsize=12, color=TITLE_COLOR)  # fmt: skip
     return fig
 
