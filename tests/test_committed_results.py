@@ -88,3 +88,48 @@ def test_editing_a_loss_constant_makes_the_records_stale(tmp_path):
     reworded = fingerprint_of({"losses.py": lambda t: t.replace('"""The predictor',
                                                                 '"""The predictor,', 1)})
     assert reworded == main
+
+
+def test_committed_shown_predictions_match_main():
+    """The predictions the bodies and attention figures draw from are main's too."""
+    from actionkit.figures import predict_shown as S
+
+    path = RESULTS / S.FILE
+    if not path.exists():
+        pytest.skip(f"{S.FILE} not committed yet")
+    meta, shown = S.read(path)
+    assert meta["fingerprint"] == S.fingerprints(), (
+        f"{S.FILE} was computed by other code, config or data than main's: recompute it "
+        "(python3 tasks.py figures --only predictor_bodies predictor_attention)"
+    )
+    for dataset, classes in S.SHOWN.items():
+        assert len(shown[dataset]["windows"]) == len(classes)
+        names = shown[dataset]["classes"]
+        assert [names[w["label"]] for w in shown[dataset]["windows"]] == list(classes)
+
+
+def test_shown_predictions_round_trip_exactly(tmp_path):
+    """Written and read back, every float32 is the same float32 (the figure drawn from the
+    file is the one drawn from the models); a foreign file is refused by name."""
+    from actionkit.figures import predict_shown as S
+
+    rng = np.random.default_rng(0)
+    shown = {"synthetic": {"classes": ["a", "b"], "windows": [
+        {"label": 1, "obs_pose": rng.standard_normal((3, 72)).astype(np.float32),
+         "rows": {"ours": {"pose": (1e-7 * rng.standard_normal((5, 72))).astype(np.float32)}}}]},
+        "attention": {"best": np.array([3, 1, 2], np.int64),
+                      "weights": rng.random((44, 7)).astype(np.float32)}}  # fmt: skip
+    path = S.write(tmp_path / S.FILE, shown, {"synthetic": "0" * 16})
+    meta, back = S.read(path)
+    assert meta["fingerprint"] == {"synthetic": "0" * 16}
+    w, v = shown["synthetic"]["windows"][0], back["synthetic"]["windows"][0]
+    for a, b in ((w["obs_pose"], v["obs_pose"]),
+                 (w["rows"]["ours"]["pose"], v["rows"]["ours"]["pose"]),
+                 (shown["attention"]["weights"], back["attention"]["weights"]),
+                 (shown["attention"]["best"], back["attention"]["best"])):  # fmt: skip
+        assert a.dtype == b.dtype and a.shape == b.shape
+        np.testing.assert_array_equal(a, b)
+    assert back["synthetic"]["classes"] == ["a", "b"] and v["label"] == 1
+    (tmp_path / "other.json").write_text('{"format": "something-else"}')
+    with pytest.raises(ValueError, match="other.json.*format"):
+        S.read(tmp_path / "other.json")

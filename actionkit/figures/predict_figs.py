@@ -9,7 +9,10 @@
 - the read attention of the full model over its memory items for one window.
 
 Everything comes from :mod:`actionkit.predict.experiments` through the cache; a first run
-trains every variant for every seed (the ``default`` preset; budget 40 minutes).
+trains every variant for every seed (the ``default`` preset), unless the committed records
+are current (their fingerprint is the checkout's): then the tables are drawn from them, and
+the bodies and the read attention from ``results/predictor_shown.json``
+(:mod:`~actionkit.figures.predict_shown`).
 """
 
 from __future__ import annotations
@@ -21,7 +24,6 @@ from .registry import FigureContext, register, register_bound
 from .style import TITLE_COLOR
 
 PRESET = "default"
-SHOWN = {"synthetic": ("kick", "golf_swing"), "cmu": ("jump", "climb")}
 TABLE_TITLES = {
     "table1": "Table 1: all methods",
     "table2": "Table 2: the bank and the action loss, added one by one",
@@ -301,57 +303,14 @@ _register_curves()
 # --- Figure 4 and the read attention -----------------------------------------------------
 
 
-def _trained(ctx, dataset: str, name: str, seed: int = 0):
-    from ..predict import experiments as E
-    from ..predict import train as T
-
-    result = E.run(dataset, seed, name, PRESET, cache=ctx.cache, progress=True)
-    return T.predictor_from_arrays(result["model"], where=f"run {dataset}/{name}")
-
-
-def shown_windows(windows, classes) -> list[int]:
-    """The first test window of each class in ``classes`` that starts a clip's motion
-    (the window with the most movement among the class's first clip's windows)."""
-    out = []
-    for cls in classes:
-        idx = np.flatnonzero(windows.label == windows.classes.index(cls))
-        motion = [np.abs(np.diff(windows.pose[i], axis=0)).sum() for i in idx]
-        out.append(int(idx[int(np.argmax(motion))]))
-    return out
-
-
-def window_predictions(ctx, dataset: str, index: list[int]):
-    """Truth, PHD-style and full-model futures ``[n, 30, 72]`` (and betas) of test windows."""
-    from ..predict import experiments as E
-    from ..predict import train as T
-
-    c = E.context(dataset, 0, PRESET, cache=ctx.cache)
-    test = c["windows"]["test"].subset(np.asarray(index))
-    top = np.argmax(c["probs"]["test"][np.asarray(index)], -1).astype(np.int32)
-    bank = T.bank_arrays(E.bank_for(dataset, cache=ctx.cache), c["classes"])
-    full, read = T.predict(
-        _trained(ctx, dataset, "full"), test, bank, memory=top, label=top, with_read=True
-    )
-    phd = T.predict(_trained(ctx, dataset, "phd"), test, None, label=top)
-    return (
-        test,
-        {
-            "truth": (test.pose[:, 15:], np.repeat(test.betas[:, None], 30, 1)),
-            "PHD-style": phd[:2],
-            "ours": full[:2],
-        },
-        read,
-        top,
-    )
-
-
 @register("predictor_bodies", title="Predicted bodies: truth, the PHD-style baseline, ours")
 def predictor_bodies(ctx: FigureContext) -> Figure:
     from ..body.makehuman.build import load_body
     from ..body.smpl import smpl_forward
-    from ..metrics.errors import TABLE_FRAMES
     from ..viz.render import render_mesh
+    from .predict_shown import SHOWN, shown
 
+    data = shown(ctx)
     model = load_body()
     faces = np.asarray(model.faces)
     fig = Figure(figsize=(13, 15), layout="constrained")
@@ -363,26 +322,17 @@ def predictor_bodies(ctx: FigureContext) -> Figure:
         fontsize=12,
         color=TITLE_COLOR,
     )
-    subs = fig.subfigures(4, 1)
-    k = 0
-    for dataset in ("synthetic", "cmu"):
-        from ..predict.data import cached_windows
-
-        w = cached_windows(dataset, cache=ctx.cache)["test"]
-        index = shown_windows(w, SHOWN[dataset])
-        test, rows, _, top = window_predictions(ctx, dataset, index)
-        for i in range(len(index)):
-            sub = subs[k]
-            k += 1
-            obs = test.obs_pose[i][[0, 7, 14]]
-            panels = [("observed", obs, test.obs_betas[i][[0, 7, 14]])]
-            for name, (pose, betas) in rows.items():
-                f = np.asarray(TABLE_FRAMES) - 1
-                panels.append((name, pose[i][f], betas[i][f]))
+    subs = iter(fig.subfigures(sum(len(c) for c in SHOWN.values()), 1))
+    for dataset in SHOWN:
+        classes = data[dataset]["classes"]
+        for window in data[dataset]["windows"]:
+            sub = next(subs)
+            panels = [("observed", window["obs_pose"], window["obs_betas"])]
+            panels += [(name, r["pose"], r["betas"]) for name, r in window["rows"].items()]
             verts = [np.asarray(smpl_forward(model, p, b).vertices) for _, p, b in panels]
             allv = np.concatenate([v.reshape(-1, 3) for v in verts])
             bounds = np.stack([allv.min(0), allv.max(0)])
-            axes = sub.subplots(1 + len(rows), 5)
+            axes = sub.subplots(len(panels), 5)
             for r, ((name, _, _), v) in enumerate(zip(panels, verts)):
                 for c in range(5):
                     ax = axes[r, c]
@@ -399,10 +349,8 @@ def predictor_bodies(ctx: FigureContext) -> Figure:
                         )
                     if c == 0:
                         ax.set_title(name, fontsize=8, loc="left")
-            cls = test.classes[int(test.label[i])]
-            sub.suptitle(
-                f"{dataset}: {cls} (recognised as {test.classes[int(top[i])]})", fontsize=10
-            )
+            sub.suptitle(f"{dataset}: {classes[window['label']]} (recognised as "
+                         f"{classes[window['recognised']]})", fontsize=10)  # fmt: skip
     return fig
 
 
@@ -410,25 +358,17 @@ def predictor_bodies(ctx: FigureContext) -> Figure:
 def predictor_attention(ctx: FigureContext) -> Figure:
     from ..body.makehuman.build import load_body
     from ..body.skeleton import SMPL_PARENTS
-    from ..predict import experiments as E
-    from ..predict import train as T
-    from ..predict.data import cached_windows
+    from .predict_shown import shown
 
-    dataset = "synthetic"
-    w = cached_windows(dataset, cache=ctx.cache)["test"]
-    index = shown_windows(w, SHOWN[dataset][:1])
-    test, _, read, top = window_predictions(ctx, dataset, index)
-    bank = T.bank_arrays(
-        E.bank_for(dataset, cache=ctx.cache),
-        E.context(dataset, 0, PRESET, cache=ctx.cache)["classes"],
-    )
-    weights = read["short"][0]  # [T-1, N]
-    n = int(bank.short_mask[top[0]].sum())
-    weights = weights[:, :n]
+    data = shown(ctx)
+    att = data["attention"]
+    classes = data[att["dataset"]]["classes"]
+    weights = att["weights"]  # [T-1, n]: the recognised class's n items
+    n = weights.shape[1]
     fig = Figure(figsize=(12, 5), layout="constrained")
     fig.suptitle(
         f"Read weights of the short-term memory (Eq. 4) over one "
-        f"{test.classes[int(test.label[0])]} "
+        f"{classes[att['label']]} "
         "test window, and the three items read most",
         x=0.01,
         ha="left",
@@ -450,8 +390,7 @@ def predictor_attention(ctx: FigureContext) -> Figure:
     from ..estimate.train import joint_basis, pose_joints
 
     basis = joint_basis(load_body())
-    best = np.argsort(-weights.sum(0))[:3]
-    items = bank.short[top[0]][best]  # [3, Δt, 72]
+    best, items = att["best"], att["items"]  # the three items read most, [3, Δt, 72]
     joints = np.asarray(pose_joints(basis, items, np.zeros((3, 8, 10), np.float32)))
     for a, j, b in zip(item_axes, joints, best):
         for t, frame in enumerate(j):
