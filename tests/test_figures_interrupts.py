@@ -214,6 +214,47 @@ def test_estimate_counts_a_result_two_figures_share_once(tmp_path, capsys):
     assert "~01:42 left" in err and "03:22" not in err
 
 
+def test_a_figure_computing_what_another_was_charged_with_keeps_the_estimate_sane(
+    tmp_path, capsys
+):
+    """test_a computes the result test_b was charged 100 s for: test_b is re-estimated at
+    its drawing time, and test_a's computing does not read as a slow machine."""
+    import re
+    import time
+
+    out = tmp_path / "out"
+    out.mkdir()
+
+    def compute():
+        time.sleep(0.3)
+        return [1.0]
+
+    probe = Cache(tmp_path / "probe")  # the entry's real key, as the run will ask for it
+    probe.get_or_compute("test_model", {}, compute)
+    model = {"name": "test_model", "key": probe.events[0]["key"], "compute_s": 100.0}
+    old = [
+        {"id": "test_a", "wall_time_s": 1.0, "draw_time_s": 1.0, "cache": []},
+        {"id": "test_b", "wall_time_s": 101.0, "draw_time_s": 1.0, "cache": [model]},
+    ]
+    (out / "MANIFEST.json").write_text(json.dumps({"figures": old}))
+
+    def a(ctx):
+        ctx.cache.get_or_compute("test_model", {}, compute)
+        time.sleep(1.0)  # drawing as long as estimated: this machine's pace is 1
+        return tiny(ctx)
+
+    def b(ctx):
+        ctx.cache.get_or_compute("test_model", {}, compute)
+        return tiny(ctx)
+
+    with registered(test_a=a, test_b=b):
+        make_figures(out_dir=out, cache_dir=tmp_path / "c", progress=True,
+                     only=["test_a", "test_b"])  # fmt: skip
+    left = re.findall(r"~(\d\d):(\d\d) left", capsys.readouterr().err)
+    assert left and left[0] == ("01", "42")  # before: 1 s + 101 s
+    assert int(left[-1][0]) * 60 + int(left[-1][1]) <= 5  # at test_b: its drawing only
+
+
 def test_estimate_of_a_cached_figure_is_its_drawing_time(tmp_path, capsys):
     out = tmp_path / "out"
     calls = []

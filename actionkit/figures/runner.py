@@ -278,6 +278,13 @@ def _estimate(entry: dict | None, cache, force: bool, charged: set | None = None
     return seconds
 
 
+def _draw_estimate(entry: dict | None) -> float | None:
+    """The seconds a figure's last run spent drawing (not computing cached results)."""
+    if entry is None or not isinstance(entry.get("wall_time_s"), int | float):
+        return None
+    return float(entry.get("draw_time_s", entry["wall_time_s"]))
+
+
 class _Progress:
     """tqdm bar over the figures: the current id and the time left.
 
@@ -285,16 +292,22 @@ class _Progress:
     never timed count at the median of the others (or the mean time so far),
     and the bar says how many are guessed. Once figures are drawn, the estimate
     is scaled by how their times compare with their estimates, so timings from
-    a faster or slower machine correct themselves as the run goes.
+    a faster or slower machine correct themselves as the run goes: by their
+    drawing times alone when ``draw_estimates`` are given (a figure that computes
+    a result another figure was charged with must not read as a slow machine),
+    and after each figure the rest are re-estimated from what is cached by then.
     """
 
-    def __init__(self, specs: list[FigureSpec], estimates: dict[str, float | None], enabled: bool):
+    def __init__(self, specs: list[FigureSpec], estimates: dict[str, float | None], enabled: bool,
+                 draw_estimates: dict[str, float | None] | None = None):  # fmt: skip
         from tqdm import tqdm
 
         self.ids = [s.id for s in specs]
         self.estimates = {i: estimates.get(i) for i in self.ids}
         self.known = [e for e in self.estimates.values() if e is not None]
         self.times: list[float] = []
+        self.draw_estimates = dict(draw_estimates or {})
+        self.draws: list[tuple[float, float]] = []  # (drawn in, estimated) per figure
         self.bar = tqdm(
             total=len(specs),
             unit="fig",
@@ -312,6 +325,9 @@ class _Progress:
     def _pace(self) -> float:
         """How much slower than estimated this run goes (this machine vs the one that
         timed the manifest), from the figures drawn so far that had an estimate."""
+        estimated = sum(e for _, e in self.draws)
+        if estimated > 0:
+            return sum(t for t, _ in self.draws) / estimated
         done = [(t, self.estimates[i]) for i, t in zip(self.ids, self.times)
                 if self.estimates[i]]  # fmt: skip
         estimated = sum(e for _, e in done)
@@ -332,8 +348,16 @@ class _Progress:
         note = f", {unknown} never timed: a guess" if unknown else ""
         return f"~{tqdm.format_interval(seconds)} left{note}"
 
-    def done(self, seconds: float) -> None:
+    def done(self, seconds: float, draw_seconds: float | None = None,
+             estimates: dict[str, float | None] | None = None) -> None:  # fmt: skip
+        """A figure finished in ``seconds`` (``draw_seconds`` of them drawing, the rest
+        computing cached results); ``estimates``: the remaining figures' new ones."""
+        i = self.ids[len(self.times)]
         self.times.append(seconds)
+        if draw_seconds is not None and self.draw_estimates.get(i) is not None:
+            self.draws.append((draw_seconds, self.draw_estimates[i]))
+        if estimates:
+            self.estimates.update(estimates)
         self.bar.update(1)
 
     def write(self, message: str) -> None:
@@ -417,7 +441,8 @@ def make_figures(
     versions = library_versions()  # per entry: an --only run may mix old and new entries
     entries: dict[str, dict] = {}
     failed: list[tuple[str, BaseException]] = []
-    bar = _Progress(specs, estimates, progress)
+    draw_estimates = {s.id: _draw_estimate(old.get(s.id)) for s in specs}
+    bar = _Progress(specs, estimates, progress, draw_estimates)
     try:
         with _agg_backend(), _sigterm_as_interrupt():
             for i, spec in enumerate(specs):
@@ -440,7 +465,12 @@ def make_figures(
                             raise
                         entries[spec.id] = {**entry, "versions": versions}
                         _write_manifest(out_dir, known, old, entries, keep_others=True)
-                bar.done(time.perf_counter() - start)
+                # the rest re-estimated: what this figure computed is cached now
+                charged: set = set()
+                rest = {s.id: _estimate(old.get(s.id), cache, force, charged)
+                        for s in specs[i + 1 :]}  # fmt: skip
+                drawn = entries[spec.id]["draw_time_s"] if spec.id in entries else None
+                bar.done(time.perf_counter() - start, drawn, rest)
     finally:
         bar.close()
     # a complete run drops the entries of figures no longer registered
