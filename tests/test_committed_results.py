@@ -119,7 +119,8 @@ def test_shown_predictions_round_trip_exactly(tmp_path):
          "rows": {"ours": {"pose": (1e-7 * rng.standard_normal((5, 72))).astype(np.float32)}}}]},
         "attention": {"best": np.array([3, 1, 2], np.int64),
                       "weights": rng.random((44, 7)).astype(np.float32)}}  # fmt: skip
-    path = S.write(tmp_path / S.FILE, shown, {"synthetic": "0" * 16})
+    with np.printoptions(precision=3):  # another test's print options must not matter
+        path = S.write(tmp_path / S.FILE, shown, {"synthetic": "0" * 16})
     meta, back = S.read(path)
     assert meta["fingerprint"] == {"synthetic": "0" * 16}
     w, v = shown["synthetic"]["windows"][0], back["synthetic"]["windows"][0]

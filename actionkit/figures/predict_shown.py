@@ -10,8 +10,8 @@ fingerprint`: the config, the data's sha256 and the code the predictor's numbers
 through). A checkout whose fingerprints match draws from it and trains nothing; otherwise
 (or under ``--force``) the figures compute it and write it afresh beside the PNGs.
 
-The file is JSON: float32 values written as the shortest decimal that reads back to the
-same float32, so a figure drawn from the file is the figure drawn from the models.
+The file is JSON: each float32 written as the double it exactly is, which reads back to
+the same float32, so a figure drawn from the file is the figure drawn from the models.
 """
 
 from __future__ import annotations
@@ -123,9 +123,9 @@ def compute(ctx: FigureContext) -> dict:
 
 def _to_json(value):
     if isinstance(value, np.ndarray):
-        # a float32's str is its shortest decimal that reads back to it
-        values = ([float(str(v)) for v in value.ravel()] if value.dtype == np.float32
-                  else value.ravel().tolist())  # fmt: skip
+        # a float32 as the double it is exactly (its repr reads back to the same float32;
+        # str() of a NumPy scalar would follow the process's print options)
+        values = value.ravel().tolist()
         return {"dtype": str(value.dtype), "shape": list(value.shape), "values": values}
     if isinstance(value, dict):
         return {k: _to_json(v) for k, v in value.items()}
