@@ -260,9 +260,9 @@ def _estimate(entry: dict | None, cache, force: bool, charged: set | None = None
     A missing cache entry adds its compute time. With ``charged`` (the entries already
     counted for figures drawn before), an entry several figures share counts once: the
     first figure computes it, the others read it."""
-    if entry is None or not isinstance(entry.get("wall_time_s"), int | float):
+    seconds = _draw_estimate(entry)
+    if seconds is None:
         return None
-    seconds = float(entry.get("draw_time_s", entry["wall_time_s"]))
     for used in entry.get("cache", []) or []:
         if not isinstance(used, dict):
             return None
