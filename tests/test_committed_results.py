@@ -70,23 +70,33 @@ def test_editing_a_loss_constant_makes_the_records_stale(tmp_path):
         shutil.copytree(src, root / "actionkit", ignore=skip)
         (root / "actionkit" / "data").symlink_to(src / "data")  # 40 MB not copied
         for name, change in edit.items():
-            module = root / "actionkit" / "predict" / name
+            module = root / "actionkit" / name
             text = module.read_text(encoding="utf-8")
             assert change(text) != text, name
             module.write_text(change(text), encoding="utf-8")
-        code = "from actionkit.predict import experiments as E; print(E.fingerprint('synthetic'))"
+        code = ("from actionkit.predict import experiments as E; "
+                "from actionkit.actor import committed as A; "
+                "print(E.fingerprint('synthetic'), A.fingerprint('synthetic'))")  # fmt: skip
         out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                              env={**__import__("os").environ, "PYTHONPATH": str(root)},
                              check=True, cwd=root)  # fmt: skip
-        return out.stdout.strip()
+        return tuple(out.stdout.split())
 
-    main = E.fingerprint("synthetic")
+    from actionkit.actor import committed as A
+
+    main = (E.fingerprint("synthetic"), A.fingerprint("synthetic"))
     assert actionkit.__file__.startswith(str(src))
-    weight = '"latent": 1.0'  # Eq. 8's weight in train.WEIGHTS
-    changed = fingerprint_of({"train.py": lambda t: t.replace(weight, '"latent": 2.0', 1)})
-    assert changed != main
-    reworded = fingerprint_of({"losses.py": lambda t: t.replace('"""The predictor',
-                                                                '"""The predictor,', 1)})
+    weight = '"latent": 1.0'  # Eq. 8's weight in the predictor's train.WEIGHTS
+    # one copy, one edit per chapter: neither chapter's fingerprint hashes the other's training
+    changed = fingerprint_of({
+        "predict/train.py": lambda t: t.replace(weight, '"latent": 2.0', 1),
+        "actor/train.py": lambda t: t.replace("LAMBDA_KL = 1e-5", "LAMBDA_KL = 2e-5", 1),
+    })  # fmt: skip
+    assert changed[0] != main[0] and changed[1] != main[1]
+    reworded = fingerprint_of({
+        "predict/losses.py": lambda t: t.replace('"""The predictor', '"""The predictor,', 1),
+        "actor/train.py": lambda t: t.replace("LAMBDA_KL = 1e-5", "LAMBDA_KL = 1e-5  # KL", 1),
+    })  # fmt: skip
     assert reworded == main
 
 
@@ -134,3 +144,31 @@ def test_shown_predictions_round_trip_exactly(tmp_path):
     (tmp_path / "other.json").write_text('{"format": "something-else"}')
     with pytest.raises(ValueError, match="other.json.*format"):
         S.read(tmp_path / "other.json")
+
+
+@pytest.mark.parametrize("dataset", ("synthetic", "cmu"))
+def test_committed_actor_results_match_main(dataset):
+    """ACTOR's committed records, curves, samples model (and the side probe) are main's:
+    a fresh clone draws the chapter's figures from them and trains nothing."""
+    from actionkit.actor import committed as A
+
+    meta, _ = tables.load_results(RESULTS / f"actor_sweep_{dataset}.json")
+    if "stale" in meta:
+        pytest.skip(f"{dataset}: ACTOR records marked stale")
+    hint = f"recompute them (python3 tasks.py figures --only actor_sweep_{dataset} ...)"
+    assert meta.get("fingerprint") == A.fingerprint(dataset), f"stale ACTOR records: {hint}"
+    found = A.committed_results(dataset)
+    assert found is not None, f"actor_sources/actor_curves of {dataset} are stale: {hint}"
+    assert A.committed_model(dataset) is not None, f"actor_model_{dataset}.npz is stale: {hint}"
+    on_file = {(r["method"], r["seed"]) for r in found["curves"]}
+    ran = {(_curve_name(r), r["seed"]) for r in found["meta"]["runs"]}
+    assert on_file == ran
+    if dataset == "synthetic":
+        assert A.committed_sides() is not None, "actor_sides_synthetic.json is stale"
+
+
+def _curve_name(run: dict) -> str:
+    from actionkit.actor import experiments as X
+
+    lp, lv = run["cell"][2:].split("_lv")
+    return X.curve_method(run["source"], (float(lp), float(lv)))

@@ -45,16 +45,28 @@ def dataset_results(ctx: FigureContext, dataset: str) -> dict:
     key = (id(ctx.cache), dataset)
     if key in _RESULTS:
         return _RESULTS[key]
+    from ..actor import committed
     from ..actor import experiments as X
     from ..predict import tables
 
+    found = None if ctx.force else committed.committed_results(dataset, PRESET)
+    if found is not None:
+        print(f"ACTOR, {dataset}: the committed records in figures/results match this "
+              f"checkout's code, config and data (fingerprint); drawn from them, nothing "
+              f"trained (--force retrains)", flush=True)  # fmt: skip
+        if ctx.out_dir is not None:
+            _copy_committed(ctx, committed.result_files(dataset))
+            _write_markdown(ctx, found, dataset)
+        _RESULTS[key] = found
+        return found
     out = X.run_dataset(dataset, PRESET, ctx.cache, progress=True)
     meta = {**out["meta"], "preset": PRESET,
+            # what the numbers were computed from (config, data, code): a test keeps it main's
+            "fingerprint": committed.fingerprint(dataset, PRESET),
             "ci": "mean over seeds ± Student t 95 % half-width, t(0.975, n-1) sd / sqrt(n); "
                   "a record's rep_ci95 is the same over its evaluation repetitions"}  # fmt: skip
+    out = {**out, "meta": meta}
     if ctx.out_dir is not None:
-        from .._io import atomic_open
-
         folder = ctx.out_dir / "results"
         folder.mkdir(parents=True, exist_ok=True)
         tables.write_results(folder / f"{X.SWEEP_TABLE}_{dataset}.json", out["sweep"], meta)
@@ -65,10 +77,31 @@ def dataset_results(ctx: FigureContext, dataset: str) -> dict:
         curves.write_curves(folder / f"actor_curves_{dataset}.json", out["curves"],
                             {k: v for k, v in meta.items() if k != "runs"},
                             {**CURVES, **X.VALIDATION_CURVES})  # fmt: skip
-        with atomic_open(ctx.out_dir / f"actor_tables_{dataset}.md", "w", encoding="utf-8") as fh:
-            fh.write(markdown(out, dataset))
+        _write_markdown(ctx, out, dataset)
     _RESULTS[key] = out
     return out
+
+
+def _copy_committed(ctx: FigureContext, names) -> None:
+    """The committed files ``names`` into ``ctx.out_dir / "results"`` when that is another
+    folder than the checkout's ``figures/results``."""
+    from .._io import atomic_open
+    from ..actor import committed
+
+    src, dst = committed.results_folder(), ctx.out_dir / "results"
+    dst.mkdir(parents=True, exist_ok=True)
+    if dst.resolve() == src.resolve():
+        return
+    for name in names:
+        with atomic_open(dst / name, "wb") as fh:
+            fh.write((src / name).read_bytes())
+
+
+def _write_markdown(ctx: FigureContext, out: dict, dataset: str) -> None:
+    from .._io import atomic_open
+
+    with atomic_open(ctx.out_dir / f"actor_tables_{dataset}.md", "w", encoding="utf-8") as fh:
+        fh.write(markdown(out, dataset))
 
 
 # --- reading the records ---------------------------------------------------------------------
@@ -356,12 +389,40 @@ _register_tables()
 
 def generated(ctx: FigureContext, dataset: str, labels, lengths, key, seed: int = 0):
     """Rows ``[n, max(lengths), 25, 6]`` from the ``(1, 1)`` true-pose model of ``seed``."""
-    from ..actor import experiments as X
     from ..actor import sources, train
 
     classes, _ = sources.true_motions(dataset, ctx.cache)
-    model = X.seed_models(dataset, seed, X.preset(PRESET), ctx.cache)[("true", (1.0, 1.0))]
+    model = shown_model(ctx, dataset) if seed == 0 else _trained_model(ctx, dataset, seed)
     return classes, train.generate(model, np.asarray(labels, np.int32), lengths, key)
+
+
+def _trained_model(ctx: FigureContext, dataset: str, seed: int):
+    from ..actor import experiments as X
+
+    return X.seed_models(dataset, seed, X.preset(PRESET), ctx.cache)[("true", (1.0, 1.0))]
+
+
+def shown_model(ctx: FigureContext, dataset: str):
+    """The ``(1, 1)`` true-pose model of seed 0: the committed ``actor_model_{dataset}.npz``
+    when its fingerprint is current (not under ``--force``), else trained (what the cache
+    lacks) and written beside the other results."""
+    from ..actor import committed
+
+    key = (id(ctx.cache), "model", dataset)
+    if key in _RESULTS:
+        return _RESULTS[key]
+    model = None if ctx.force else committed.committed_model(dataset, PRESET)
+    if model is not None:
+        print(f"ACTOR, {dataset}: the committed actor_model_{dataset}.npz matches this "
+              f"checkout (fingerprint); samples drawn from it, nothing trained", flush=True)
+        if ctx.out_dir is not None:
+            _copy_committed(ctx, [committed.model_file(dataset).name])
+    else:
+        model = _trained_model(ctx, dataset, 0)
+        if ctx.out_dir is not None:
+            committed.save_model(model, dataset, PRESET, ctx.out_dir / "results")
+    _RESULTS[key] = model
+    return model
 
 
 def samples_figure(ctx: FigureContext, dataset: str) -> Figure:
@@ -471,18 +532,20 @@ for _dataset in ("synthetic", "cmu"):
 def actor_sides(ctx: FigureContext) -> Figure:
     """The share of left-sided motions among training crops and generated samples of each
     one-sided synthetic action (:func:`actionkit.actor.probes.side_shares`)."""
-    from ..actor import probes
+    from .._io import write_json
+    from ..actor import committed, probes
 
-    shares = probes.cached_side_shares("synthetic", PRESET, ctx.cache)
+    shares = None if ctx.force else committed.committed_sides(PRESET)
+    if shares is not None:
+        print("ACTOR: the committed actor_sides_synthetic.json matches this checkout "
+              "(fingerprint); drawn from it, nothing trained", flush=True)
+    else:
+        shares = probes.cached_side_shares("synthetic", PRESET, ctx.cache)
     if ctx.out_dir is not None:
-        import json
-
-        from .._io import atomic_open
-
         (ctx.out_dir / "results").mkdir(parents=True, exist_ok=True)
-        with atomic_open(ctx.out_dir / "results" / "actor_sides_synthetic.json", "w",
-                         encoding="utf-8") as fh:  # fmt: skip
-            fh.write(json.dumps({"preset": PRESET, **shares}, indent=1) + "\n")
+        doc = {"schema": committed.SIDES_SCHEMA, "preset": PRESET,
+               "fingerprint": committed.fingerprint("synthetic", PRESET), **shares}  # fmt: skip
+        write_json(ctx.out_dir / "results" / "actor_sides_synthetic.json", doc)
     actions = list(shares["actions"])
     fig = Figure(figsize=(7.5, 3.4), layout="constrained")
     ax = fig.subplots()
