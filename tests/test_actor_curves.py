@@ -58,3 +58,17 @@ def test_the_curves_figure_draws_every_model_of_every_seed(tmp_path):
     assert all(len(ax.get_lines()) == 2 * len(runs) for ax in axes)
     labels = axes[0].get_legend_handles_labels()[1]
     assert labels == ["lp1_lv1", "lp0.5_lv2", "actor*refinement"]
+
+
+def test_the_latent_table_reads_each_seeds_kept_validation():
+    rng = np.random.default_rng(2)
+    group = [("true", (1.0, 1.0)), ("regressor", (1.0, 1.0))]
+    fits = [_fit(2, 6, rng) for _ in (0, 1)]
+    runs = [X._curves_run(m, s, fits[s], j) for s in (0, 1) for j, m in enumerate(group)]
+    kept = actor_figs.kept_values(runs)
+    want = [fits[s]["curves"][0]["accuracy_mu"][runs[2 * s]["best_epoch"] - 1] for s in (0, 1)]
+    np.testing.assert_allclose(kept["lp1_lv1"]["accuracy_mu"], want)
+    lines = actor_figs._latent_lines(runs)
+    row = next(line for line in lines if line.startswith("| (1, 1) |"))
+    assert f"| {100 * np.mean(want):.1f} |" in row and row.startswith("| (1, 1) | 2 |")
+    assert any(line.startswith("| ACTOR* (regressor) | 2 |") for line in lines)

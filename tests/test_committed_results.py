@@ -172,3 +172,51 @@ def _curve_name(run: dict) -> str:
 
     lp, lv = run["cell"][2:].split("_lv")
     return X.curve_method(run["source"], (float(lp), float(lv)))
+
+
+def test_committed_estimation_and_classifier_results_match_main():
+    """The 2D-to-3D and classifier figures' committed numbers are main's: a fresh clone
+    draws them without training a regressor, a refinement or a classifier."""
+    from actionkit.figures import committed as C
+
+    hint = "recompute them (python3 tasks.py figures --only {} --force)"
+    assert C.committed_estimation() is not None, (
+        "estimation_*.json are stale: " + hint.format("estimate_regressors"))
+    assert C.committed_shown() is not None, (
+        f"{C.SHOWN_FILE} is stale: " + hint.format("estimate_bodies estimate_joint_errors"))
+    assert C.committed_report() is not None, (
+        "classifiers_cmu.json is stale: " + hint.format("classifiers_confusion_cmu"))
+
+
+def test_estimate_shown_round_trips_exactly_and_refuses_malformed_files(tmp_path):
+    from actionkit.figures import committed as C
+
+    rng = np.random.default_rng(1)
+    one = {"clip": "s1/kick/0", "picks": [0, 5, 9],
+           "rows": {k: {"pose": (1e-3 * rng.standard_normal((3, 72))).astype(np.float32),
+                        "betas": rng.standard_normal(10).astype(np.float32)}
+                    for k in ("regressor", "refinement", "truth")},
+           "clip_error": {"regressor": 41.25, "refinement": 30.5},
+           "joints": {"regressor": rng.random(14) * 90, "refinement": rng.random(14) * 60},
+           "mean_error": {"regressor": 40.0, "refinement": 31.0, "mean_pose": 80.0},
+           "clips": 7, "frames": 640}  # fmt: skip
+    path = C.write_shown(tmp_path / C.SHOWN_FILE, {"synthetic": one, "cmu": one}, "f" * 16)
+    fingerprint, back = C.read_shown(path)
+    assert fingerprint == "f" * 16
+    for dataset in ("synthetic", "cmu"):
+        b = back[dataset]
+        for k, r in one["rows"].items():
+            assert b["rows"][k]["pose"].dtype == np.float32
+            np.testing.assert_array_equal(b["rows"][k]["pose"], r["pose"])
+            np.testing.assert_array_equal(b["rows"][k]["betas"], r["betas"])
+        np.testing.assert_array_equal(b["joints"]["regressor"], one["joints"]["regressor"])
+        assert b["clip"] == one["clip"] and b["picks"] == one["picks"] and b["frames"] == 640
+    assert C.committed_shown(folder=tmp_path) is None  # a foreign fingerprint: recompute
+    text = path.read_text(encoding="utf-8")
+    shape = '"shape": [\n       3,\n       72'
+    path.write_text(text.replace(shape, shape[:-1] + "1", 1), encoding="utf-8")
+    with pytest.raises(ValueError, match=r"rows\.regressor\.pose: values"):
+        C.read_shown(path)
+    path.write_bytes(b"\xff\xfe not utf-8")
+    with pytest.raises(ValueError, match="not a UTF-8 JSON document"):
+        C.read_shown(path)

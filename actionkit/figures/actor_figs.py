@@ -174,6 +174,7 @@ def markdown(out: dict, dataset: str) -> str:
         f"compares with {meta['reference_per_class']} fixed real crops per class of each "
         f"split; accuracy in %; → : closer to Real is better.", "",
         *_training_lines(meta, dataset),
+        *_latent_lines(out.get("curves") or []),
         "## The loss-weight sweep (λ_P, λ_V)", "",
         f"| (λ_P, λ_V) | {heads} |", "|---|" + "---:|" * len(SCORES),
     ]  # fmt: skip
@@ -224,6 +225,48 @@ def _training_lines(meta: dict, dataset: str) -> list[str]:
             f"criterion before the cap; steps {min(steps)}–{max(steps)}, kept step "
             f"{min(best)}–{max(best)} (curves: `results/actor_curves_{dataset}.json`, "
             f"`actor_curves_{dataset}.png`).", ""]  # fmt: skip
+
+
+LATENT_COLUMNS = (("kl_per_sample", "KL per crop (nats)", 1.0, 1),
+                  ("mu_spread", "μ spread", 1.0, 3),
+                  ("accuracy", "samples' accuracy (%)", 100.0, 1),
+                  ("accuracy_mu", "decoded from μ (%)", 100.0, 1),
+                  ("accuracy_z0", "z = 0 (%)", 100.0, 1))  # fmt: skip
+
+
+def kept_values(runs) -> dict:
+    """``{method: {curve: [value at each seed's kept validation]}}`` of curves-file runs."""
+    out: dict = {}
+    for r in runs:
+        i = r["best_epoch"] - 1
+        row = out.setdefault(r["method"], {})
+        for name, *_ in LATENT_COLUMNS:
+            if name in r["curves"]:
+                row.setdefault(name, []).append(float(r["curves"][name][i]))
+    return out
+
+
+def _latent_lines(runs) -> list[str]:
+    """What the latent carries at each model's kept step (validation split), mean over the
+    seeds that trained it: KL per crop and the spread of μ, the evaluator's accuracy on
+    samples, on crops decoded from their own μ and on z = 0 with each crop's label."""
+    kept = kept_values(runs)
+    if not kept:
+        return []
+    lines = ["## What the latent carries (at each model's kept step, validation split)", "",
+             "Under-training shows as little KL and μ spread with samples that the evaluator "
+             "does not recognise; a collapsed posterior as little KL and spread with accuracy "
+             "from μ no better than at z = 0 (the label alone). Mean over the seeds that "
+             "trained each model.", "",
+             "| model | seeds | " + " | ".join(c[1] for c in LATENT_COLUMNS) + " |",
+             "|---|---:|" + "---:|" * len(LATENT_COLUMNS)]  # fmt: skip
+    for method, row in kept.items():
+        cells = [f"{scale * np.mean(row[name]):.{digits}f}" if name in row else "–"
+                 for name, _, scale, digits in LATENT_COLUMNS]  # fmt: skip
+        n = max(len(v) for v in row.values())
+        label = _cell_label(method) if method.startswith("lp") else SOURCE_LABELS[method]
+        lines.append(f"| {label} | {n} | " + " | ".join(cells) + " |")
+    return [*lines, ""]
 
 
 # --- figures ---------------------------------------------------------------------------------

@@ -7,9 +7,10 @@
   fraction of each class's training frames, mean ± 95 % CI over seeds, with the
   majority-class rate and chance.
 
-Drawing either runs the report through the cache (a first run trains every classifier,
-minutes) and writes ``results/classifiers_cmu.json`` and ``classifiers_tables_cmu.md``
-beside the PNGs.
+Drawing either reads the committed ``results/classifiers_cmu.json`` when its fingerprint is
+the checkout's (:mod:`actionkit.figures.committed`), else runs the report through the cache
+(a first run trains every classifier, minutes); either way it writes
+``results/classifiers_cmu.json`` and ``classifiers_tables_cmu.md`` beside the PNGs.
 """
 
 from __future__ import annotations
@@ -29,8 +30,17 @@ def report_of(ctx: FigureContext) -> dict:
     key = id(ctx.cache)
     if key not in _REPORTS:
         from ..predict import recognition
+        from . import committed
 
-        report = recognition.classifier_report(cache=ctx.cache, preset=PRESET, progress=True)
+        report = None if ctx.force else committed.committed_report(PRESET)
+        if report is not None:
+            print("classifiers: the committed classifiers_cmu.json matches this checkout "
+                  "(fingerprint); drawn from it, nothing trained", flush=True)
+        else:
+            report = recognition.classifier_report(cache=ctx.cache, preset=PRESET,
+                                                   progress=True)  # fmt: skip
+            meta = {**report["meta"], "fingerprint": committed.classifiers_fingerprint(PRESET)}
+            report = {**report, "meta": meta}
         if ctx.out_dir is not None:
             recognition.write_report(report, ctx.out_dir)
         _REPORTS[key] = report

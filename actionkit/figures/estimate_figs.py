@@ -8,7 +8,10 @@
   per class; it also writes ``figures/results/estimation_{dataset}.json``.
 
 Everything comes from :func:`actionkit.estimate.results.test_results` and
-:func:`actionkit.estimate.prior.cached_prior` through the figures' cache. "The regressor"
+:func:`actionkit.estimate.prior.cached_prior` through the figures' cache, unless the
+committed numbers in ``figures/results/`` (``estimate_shown.json``, ``estimation_*.json``)
+carry the checkout's fingerprint (:mod:`actionkit.figures.committed`): then the bodies, the
+joint errors and the comparison are drawn from them and nothing is trained. "The regressor"
 is the one trained on synthetic and CMU training clips (:mod:`actionkit.estimate.mixed`),
 whose estimates the later chapters read; the numbers beside the first release's
 synthetic-only regressor are in ``figures/results/estimation_{dataset}.json``
@@ -31,14 +34,15 @@ METHOD_COLORS = {"regressor": "#a5503b", "refinement": "#3b6ea5", "mean_pose": "
 
 
 def _posed(model, pose, betas) -> np.ndarray:
-    """``[T, V, 3]`` vertices of poses ``[T, 72]`` with betas ``[T, B]``, at the origin."""
+    """``[T, V, 3]`` vertices of poses ``[T, 72]`` with one shape ``betas [B]``, at the
+    origin."""
     from types import SimpleNamespace
 
     from ..viz.viewer import clip_vertices
 
     t = len(pose)
     frames = SimpleNamespace(pose=np.asarray(pose, np.float32), num_frames=t,
-                             betas=np.asarray(betas, np.float32).mean(0),
+                             betas=np.asarray(betas, np.float32),
                              transl=np.zeros((t, 3), np.float32))  # fmt: skip
     return clip_vertices(model, frames)[0]
 
@@ -50,22 +54,13 @@ def shown_clip(results: dict, dataset: str) -> int:
     return next((i for i, n in enumerate(names) if f"/{action}/" in n), 0)
 
 
-def draw_bodies(fig: Figure, model, results: dict, clip, index: int, *, frames: int = 5,
-                window=(150, 210)) -> Figure:  # fmt: skip
-    """Three rows (regressor, refinement, truth) of ``frames`` frames of one clip."""
+def draw_bodies(fig: Figure, model, shown: dict, *, window=(150, 210)) -> Figure:
+    """Three rows (regressor, refinement, truth) of the picked frames of one clip
+    (``shown``: one dataset of :func:`actionkit.figures.committed.shown_from_results`)."""
     from ..viz.render import render_filmstrip
 
-    lo, hi = results["offsets"][index], results["offsets"][index + 1]
-    est, ref = results["estimate"], results["refined"]
-    rows = {"regressor": (est["pose"][lo:hi], est["betas"][lo:hi]),
-            "refinement": (ref["pose"][lo:hi], ref["betas"][lo:hi]),
-            "truth": (clip.pose, np.tile(clip.betas, (hi - lo, 1)))}  # fmt: skip
-    errors = {
-        m: float(np.nanmean(results["errors"][m][lo:hi])) for m in ("regressor", "refinement")
-    }
     faces = np.asarray(model.faces)
-    picks = np.linspace(0, hi - lo - 1, frames).round().astype(int)
-    verts = {name: _posed(model, *arrays)[picks] for name, arrays in rows.items()}
+    verts = {name: _posed(model, r["pose"], r["betas"]) for name, r in shown["rows"].items()}
     lows = np.min([v.min((0, 1)) for v in verts.values()], 0)
     highs = np.max([v.max((0, 1)) for v in verts.values()], 0)
     bounds = np.stack([lows, highs])  # [2, 3]: the lower and upper corner
@@ -79,9 +74,10 @@ def draw_bodies(fig: Figure, model, results: dict, clip, index: int, *, frames: 
         ax.set_yticks([])
         for side in ax.spines.values():
             side.set_visible(False)
-        label = name if name == "truth" else f"{name}\n{errors[name]:.1f} mm"
+        err = shown["clip_error"].get(name)
+        label = name if err is None else f"{name}\n{err:.1f} mm"
         ax.set_ylabel(label, rotation=0, ha="right", va="center", fontsize=9)
-    axes[0].set_title(f"{clip.name}, frames {', '.join(str(p) for p in picks)} "
+    axes[0].set_title(f"{shown['clip']}, frames {', '.join(str(p) for p in shown['picks'])} "
                       "(PA-MPJPE over the clip)", fontsize=9)  # fmt: skip
     return fig
 
@@ -101,39 +97,58 @@ def plot_keypoints(ax, clip, t: int):
     return ax
 
 
-def _results(ctx: FigureContext, dataset: str):
-    from ..estimate.results import test_results
+_SHOWN: dict = {}
 
-    return test_results(dataset, cache=ctx.cache)
+
+def shown(ctx: FigureContext) -> dict:
+    """What the bodies and joint-error figures draw of both datasets: the committed
+    ``results/estimate_shown.json`` when current (not under ``--force``), else computed
+    from the test results (training what the cache lacks); written beside the PNGs."""
+    from . import committed
+
+    key = id(ctx.cache)
+    if key in _SHOWN:
+        return _SHOWN[key]
+    found = None if ctx.force else committed.committed_shown()
+    if found is not None:
+        print("estimation: the committed estimate_shown.json matches this checkout's code, "
+              "config and data (fingerprint); drawn from it, nothing trained", flush=True)
+    else:
+        from ..estimate.results import test_results
+
+        found = {d: committed.shown_from_results(test_results(d, cache=ctx.cache), d)
+                 for d in ("synthetic", "cmu")}  # fmt: skip
+    if ctx.out_dir is not None:
+        (ctx.out_dir / "results").mkdir(parents=True, exist_ok=True)
+        committed.write_shown(ctx.out_dir / "results" / committed.SHOWN_FILE, found,
+                              committed.estimation_fingerprint())  # fmt: skip
+    _SHOWN[key] = found
+    return found
 
 
 @register("estimate_bodies", title=BODIES_TITLE)
 def estimate_bodies(ctx: FigureContext) -> Figure:
     from ..body.makehuman.build import load_body
-    from ..estimate.results import test_clips
 
     model = load_body()
+    found = shown(ctx)
     fig = Figure(figsize=(12, 9.5), layout="constrained")
     fig.suptitle(BODIES_TITLE, x=0.01, ha="left", fontsize=12, color=TITLE_COLOR)
     for sub, dataset in zip(fig.subfigures(2, 1), ("synthetic", "cmu")):
-        results = _results(ctx, dataset)
-        i = shown_clip(results, dataset)
-        clip = next(c for c in test_clips(dataset) if c.name == results["clips"][i])
-        draw_bodies(sub, model, results, clip, i)
+        draw_bodies(sub, model, found[dataset])
     return fig
 
 
-def plot_joint_errors(ax, results: dict, *, title: str = ""):
-    """Mean error of each LSP joint (mm) after Procrustes, for both estimators."""
+def plot_joint_errors(ax, shown: dict, *, title: str = ""):
+    """Mean error of each LSP joint (mm) after Procrustes, for both estimators (``shown``:
+    one dataset of :func:`actionkit.figures.committed.shown_from_results`)."""
     from ..metrics import LSP_NAMES
 
     x = np.arange(len(LSP_NAMES))
     for k, method in enumerate(("regressor", "refinement")):
-        per_joint = np.nanmean(results["joint_errors"][method], axis=0)
-        mean = np.nanmean(results["errors"][method])
-        ax.bar(x + (k - 0.5) * 0.4, per_joint, 0.4, color=METHOD_COLORS[method],
-               label=f"{method}: PA-MPJPE {mean:.1f} mm")  # fmt: skip
-    base = np.nanmean(results["errors"]["mean_pose"])
+        ax.bar(x + (k - 0.5) * 0.4, shown["joints"][method], 0.4, color=METHOD_COLORS[method],
+               label=f"{method}: PA-MPJPE {shown['mean_error'][method]:.1f} mm")  # fmt: skip
+    base = shown["mean_error"]["mean_pose"]
     ax.axhline(base, color=METHOD_COLORS["mean_pose"], lw=1, ls="--",
                label=f"mean pose every frame: {base:.1f} mm")  # fmt: skip
     ax.set_xticks(x, [n.replace("_", " ") for n in LSP_NAMES], rotation=45, ha="right",
@@ -146,13 +161,13 @@ def plot_joint_errors(ax, results: dict, *, title: str = ""):
 
 @register("estimate_joint_errors", title=JOINTS_TITLE)
 def estimate_joint_errors(ctx: FigureContext) -> Figure:
+    found = shown(ctx)
     fig = Figure(figsize=(12, 4.4), layout="constrained")
     fig.suptitle(JOINTS_TITLE, x=0.01, ha="left", fontsize=12, color=TITLE_COLOR)
     for ax, dataset in zip(fig.subplots(1, 2, sharey=True), ("synthetic", "cmu")):
-        results = _results(ctx, dataset)
-        frames = int(np.isfinite(results["errors"]["regressor"]).sum())
-        plot_joint_errors(ax, results, title=f"{dataset}: {len(results['clips'])} test clips, "
-                                             f"{frames} frames scored")  # fmt: skip
+        s = found[dataset]
+        plot_joint_errors(ax, s, title=f"{dataset}: {s['clips']} test clips, "
+                                       f"{s['frames']} frames scored")  # fmt: skip
     return fig
 
 
@@ -202,26 +217,52 @@ _ESTIMATION: dict = {}
 
 def estimation_records(ctx: FigureContext) -> dict:
     """``{dataset: (records, per_class)}`` of :mod:`actionkit.estimate.report` (once per
-    process and cache), written to ``ctx.out_dir / "results"`` as ``estimation_*.json``."""
-    key = id(ctx.cache)
-    if key not in _ESTIMATION:
-        from ..estimate import report
-        from ..predict import tables
+    process and cache): the committed ``estimation_*.json`` when current (not under
+    ``--force``), else computed; written to ``ctx.out_dir / "results"`` with the
+    fingerprint."""
+    from . import committed
 
-        folder = None if ctx.out_dir is None else ctx.out_dir / "results"
+    key = id(ctx.cache)
+    if key in _ESTIMATION:
+        return _ESTIMATION[key]
+    from ..estimate import report
+    from ..predict import tables
+
+    folder = None if ctx.out_dir is None else ctx.out_dir / "results"
+    found = None if ctx.force else committed.committed_estimation()
+    if found is not None:
+        print("estimation: the committed estimation_*.json match this checkout (fingerprint); "
+              "drawn from them, nothing trained", flush=True)  # fmt: skip
         if folder is not None:
-            folder.mkdir(parents=True, exist_ok=True)
-            paths = report.estimation_report(cache=ctx.cache, folder=folder, progress=True)
-            _ESTIMATION[key] = {}
-            for dataset, path in paths.items():
-                meta, records = tables.load_results(path)
-                _ESTIMATION[key][dataset] = (records, meta["pa_mpjpe_per_class"])
-        else:
-            _ESTIMATION[key] = {
-                d: report.dataset_records(d, report.dataset_errors(d, cache=ctx.cache))
-                for d in ("synthetic", "cmu")
-            }
-    return _ESTIMATION[key]
+            _copy_committed(folder, [f"estimation_{d}.json" for d in found])
+    elif folder is not None:
+        folder.mkdir(parents=True, exist_ok=True)
+        paths = report.estimation_report(cache=ctx.cache, folder=folder, progress=True)
+        found = {}
+        for dataset, path in paths.items():
+            meta, records = tables.load_results(path)
+            # stamped after writing: the report is computed by the code it hashes
+            meta = {**meta, "fingerprint": committed.estimation_fingerprint()}
+            tables.write_results(path, records, meta)
+            found[dataset] = (records, meta["pa_mpjpe_per_class"])
+    else:
+        found = {d: report.dataset_records(d, report.dataset_errors(d, cache=ctx.cache))
+                 for d in ("synthetic", "cmu")}  # fmt: skip
+    _ESTIMATION[key] = found
+    return found
+
+
+def _copy_committed(folder, names) -> None:
+    from .._io import atomic_open
+    from . import committed
+
+    src = committed.results_folder()
+    folder.mkdir(parents=True, exist_ok=True)
+    if folder.resolve() == src.resolve():
+        return
+    for name in names:
+        with atomic_open(folder / name, "wb") as fh:
+            fh.write((src / name).read_bytes())
 
 
 def draw_regressor_comparison(fig: Figure, found: dict) -> Figure:

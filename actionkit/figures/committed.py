@@ -1,0 +1,237 @@
+"""Fingerprints of the estimation and classifier results the figures draw, and the
+numbers the estimation figures show.
+
+The 2D-to-3D figures and the classifier figures need the chapter's trained estimators and
+classifiers (a fresh clone would train them for ~15 minutes). Their numbers are committed
+in ``figures/results/``: ``estimation_{dataset}.json`` and ``classifiers_cmu.json`` (the
+reports' records) and ``estimate_shown.json`` (what ``estimate_bodies`` and
+``estimate_joint_errors`` draw: one test clip's bodies at five frames, every LSP joint's
+mean error), each with a fingerprint (:mod:`actionkit.fingerprint`) of the config, the
+data and the code of the packages the numbers pass through. A checkout whose fingerprint
+matches draws from them; any other, or ``--force``, recomputes and rewrites them.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+
+import numpy as np
+
+# the packages the numbers pass through (the students' stubs compute nothing of them)
+ESTIMATION_PACKAGES = ("actionkit.estimate", "actionkit.body", "actionkit.motion",
+                       "actionkit.metrics", "actionkit.memory",
+                       "actionkit.predict.tables")  # fmt: skip
+CLASSIFIER_PACKAGES = ("actionkit.predict", "actionkit.actor", "actionkit.estimate",
+                       "actionkit.body", "actionkit.motion", "actionkit.metrics",
+                       "actionkit.memory")  # fmt: skip
+SHOWN_FILE = "estimate_shown.json"
+SHOWN_FORMAT = "actionkit-estimate-shown-v1"
+
+
+def results_folder() -> Path:
+    from ..paths import REPO_ROOT
+
+    return REPO_ROOT / "figures" / "results"
+
+
+def _fingerprint(config: dict, packages) -> str:
+    from .. import fingerprint as FP
+    from ..body.makehuman.build import BODY_FILE
+    from ..motion.cmu import CLIPS_FILE
+
+    modules = [m for m in FP.package_modules(*packages) if not m.endswith(".exercises")]
+    return FP.fingerprint(config, modules, [BODY_FILE, CLIPS_FILE])
+
+
+def estimation_fingerprint(preset: str = "default") -> str:
+    """What the estimation results of ``preset`` were computed from: the regressors'
+    preset, the refinement's settings, the clip the bodies figure shows, the body model,
+    the CMU clips and the code of :data:`ESTIMATION_PACKAGES`."""
+    from ..estimate import regressor, results
+    from .estimate_figs import SHOWN_CLIP
+
+    config = {"preset": preset, "regressor": dataclasses.asdict(regressor.PRESETS[preset]),
+              "refine": dataclasses.asdict(results.DEFAULT_REFINE),
+              "shown": SHOWN_CLIP}  # fmt: skip
+    return _fingerprint(config, ESTIMATION_PACKAGES)
+
+
+def classifiers_fingerprint(preset: str = "default") -> str:
+    """What the classifier report of ``preset`` was computed from (its config, the data
+    and the code of :data:`CLASSIFIER_PACKAGES`)."""
+    from ..predict.classifier_runs import report_config
+
+    return _fingerprint({"preset": preset, "report": report_config(preset).to_json()},
+                        CLASSIFIER_PACKAGES)  # fmt: skip
+
+
+# --- the classifier report -----------------------------------------------------------------
+
+
+def committed_report(preset: str = "default", folder=None) -> dict | None:
+    """The classifier report (:func:`actionkit.predict.recognition.classifier_report`'s
+    dict) rebuilt from ``classifiers_cmu.json`` when its fingerprint is current, else
+    ``None`` (missing, stale or unreadable: recompute)."""
+    from ..predict import recognition as R
+    from ..predict import tables
+
+    folder = results_folder() if folder is None else Path(folder)
+    path = folder / f"classifiers_{R.DATASET}.json"
+    try:
+        meta, records = tables.load_results(path)
+        records = [R.check_record(r, f"{path}: records[{k}]") for k, r in enumerate(records)]
+    except (OSError, ValueError):
+        return None
+    if meta.get("fingerprint") != classifiers_fingerprint(preset) or "stale" in meta:
+        return None
+    try:
+        confusion = {k: np.asarray(v, np.int64) for k, v in meta["confusion"].items()}
+        classes, baselines = dict(meta["classes"]), dict(meta["baselines"])
+    except (KeyError, TypeError, ValueError, AttributeError):
+        return None
+    for name in R.CLASSIFIERS:
+        c = classes.get(name)
+        if not isinstance(c, list) or confusion.get(name, np.zeros(0)).shape != (len(c), len(c)):
+            return None
+    return {"records": [r for r in records if r["table"] != R.CURVE_TABLE],
+            "curve": [r for r in records if r["table"] == R.CURVE_TABLE],
+            "confusion": confusion, "classes": classes, "baselines": baselines,
+            "meta": meta}  # fmt: skip
+
+
+# --- the estimation report -------------------------------------------------------------------
+
+
+def committed_estimation(preset: str = "default", folder=None) -> dict | None:
+    """``{dataset: (records, per_class)}`` from ``estimation_{dataset}.json`` when both carry
+    the current fingerprint, else ``None``."""
+    from ..predict import tables
+
+    folder = results_folder() if folder is None else Path(folder)
+    want, out = estimation_fingerprint(preset), {}
+    for dataset in ("synthetic", "cmu"):
+        try:
+            meta, records = tables.load_results(folder / f"estimation_{dataset}.json")
+        except (OSError, ValueError):
+            return None
+        if meta.get("fingerprint") != want or not isinstance(meta.get("pa_mpjpe_per_class"), dict):
+            return None
+        out[dataset] = (records, meta["pa_mpjpe_per_class"])
+    return out
+
+
+# --- what the bodies and joint-error figures draw -------------------------------------------
+
+
+def shown_from_results(results: dict, dataset: str, *, frames: int = 5) -> dict:
+    """What the two figures draw of ``dataset``'s test results
+    (:func:`actionkit.estimate.results.test_results`): the shown clip's name, its picked
+    frames, each row's poses there and mean shape over the clip, its mean errors; and per
+    estimator every LSP joint's mean error over the test split."""
+    from ..estimate.results import test_clips
+    from .estimate_figs import shown_clip
+
+    i = shown_clip(results, dataset)
+    name = results["clips"][i]
+    clip = next(c for c in test_clips(dataset) if c.name == name)
+    lo, hi = int(results["offsets"][i]), int(results["offsets"][i + 1])
+    picks = np.linspace(0, hi - lo - 1, frames).round().astype(int)
+    est, ref = results["estimate"], results["refined"]
+    rows = {"regressor": (est["pose"][lo:hi], est["betas"][lo:hi]),
+            "refinement": (ref["pose"][lo:hi], ref["betas"][lo:hi]),
+            "truth": (clip.pose, np.tile(clip.betas, (hi - lo, 1)))}  # fmt: skip
+    errors = results["errors"]
+    return {
+        "clip": name, "picks": picks.tolist(),
+        "rows": {k: {"pose": np.asarray(p, np.float32)[picks],
+                     "betas": np.asarray(b, np.float32).mean(0)} for k, (p, b) in rows.items()},
+        "clip_error": {m: float(np.nanmean(errors[m][lo:hi])) for m in ("regressor", "refinement")},
+        "joints": {m: np.nanmean(results["joint_errors"][m], axis=0).astype(np.float64)
+                   for m in ("regressor", "refinement")},
+        "mean_error": {m: float(np.nanmean(errors[m])) for m in ("regressor", "refinement",
+                                                                 "mean_pose")},
+        "clips": len(results["clips"]),
+        "frames": int(np.isfinite(errors["regressor"]).sum()),
+    }  # fmt: skip
+
+
+def _array(a) -> dict:
+    a = np.asarray(a)
+    return {"dtype": str(a.dtype), "shape": list(a.shape), "values": [float(x) for x in a.ravel()]}
+
+
+def _from_array(doc, where: str) -> np.ndarray:
+    if not isinstance(doc, dict) or doc.get("dtype") not in ("float32", "float64"):
+        raise ValueError(f"{where}: expected {{dtype: float32|float64, shape, values}}, "
+                         f"got {str(doc)[:80]}")  # fmt: skip
+    shape, values = doc.get("shape"), doc.get("values")
+    if not (isinstance(shape, list) and all(isinstance(n, int) and 0 <= n <= 10_000
+                                            for n in shape)):  # fmt: skip
+        raise ValueError(f"{where}: shape: expected a list of sizes, got {shape!r}")
+    if not isinstance(values, list) or len(values) != math.prod(shape):
+        raise ValueError(f"{where}: values: expected {math.prod(shape)} numbers")
+    if not all(isinstance(x, (int, float)) and math.isfinite(x) for x in values):
+        raise ValueError(f"{where}: values: expected finite numbers")
+    return np.asarray(values, np.float64).astype(doc["dtype"]).reshape(shape)
+
+
+def write_shown(path, shown: dict, fingerprint: str) -> Path:
+    """``shown`` (``{dataset: shown_from_results(...)}``) as JSON, atomically; each float32
+    as the double it exactly is."""
+    from .._io import write_json
+
+    out = {}
+    for dataset, s in shown.items():
+        out[dataset] = {**s,
+                        "rows": {k: {"pose": _array(r["pose"]), "betas": _array(r["betas"])}
+                                 for k, r in s["rows"].items()},
+                        "joints": {k: _array(v) for k, v in s["joints"].items()}}  # fmt: skip
+    return write_json(path, {"format": SHOWN_FORMAT, "fingerprint": fingerprint, "shown": out})
+
+
+def read_shown(path) -> tuple[str, dict]:
+    """``(fingerprint, shown)`` of a file :func:`write_shown` wrote; a ValueError names the
+    file and the key."""
+    import json
+
+    path = Path(path)
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as err:
+        raise ValueError(f"{path}: not a UTF-8 JSON document ({type(err).__name__})") from None
+    if not isinstance(doc, dict) or doc.get("format") != SHOWN_FORMAT:
+        raise ValueError(f"{path}: format: expected {SHOWN_FORMAT!r}")
+    if not isinstance(doc.get("shown"), dict) or not isinstance(doc.get("fingerprint"), str):
+        raise ValueError(f"{path}: expected a fingerprint string and a shown object")
+    out = {}
+    for dataset, s in doc["shown"].items():
+        where = f"{path}: shown.{dataset}"
+        try:
+            out[dataset] = {
+                "clip": str(s["clip"]), "picks": [int(p) for p in s["picks"]],
+                "rows": {k: {"pose": _from_array(r["pose"], f"{where}.rows.{k}.pose"),
+                             "betas": _from_array(r["betas"], f"{where}.rows.{k}.betas")}
+                         for k, r in s["rows"].items()},
+                "clip_error": {k: float(v) for k, v in s["clip_error"].items()},
+                "joints": {k: _from_array(v, f"{where}.joints.{k}")
+                           for k, v in s["joints"].items()},
+                "mean_error": {k: float(v) for k, v in s["mean_error"].items()},
+                "clips": int(s["clips"]), "frames": int(s["frames"]),
+            }  # fmt: skip
+        except (KeyError, TypeError, AttributeError) as err:
+            raise ValueError(f"{where}: malformed ({type(err).__name__}: {err})") from None
+    return doc["fingerprint"], out
+
+
+def committed_shown(preset: str = "default", folder=None) -> dict | None:
+    """``estimate_shown.json``'s numbers when its fingerprint is current, else ``None``."""
+    folder = results_folder() if folder is None else Path(folder)
+    try:
+        fingerprint, shown = read_shown(folder / SHOWN_FILE)
+    except (OSError, ValueError):
+        return None
+    if fingerprint != estimation_fingerprint(preset) or set(shown) != {"synthetic", "cmu"}:
+        return None
+    return shown
