@@ -72,3 +72,16 @@ def test_the_latent_table_reads_each_seeds_kept_validation():
     row = next(line for line in lines if line.startswith("| (1, 1) |"))
     assert f"| {100 * np.mean(want):.1f} |" in row and row.startswith("| (1, 1) | 2 |")
     assert any(line.startswith("| ACTOR* (regressor) | 2 |") for line in lines)
+
+
+def test_the_seeds_claims_are_judged_on_the_winners_and_their_intervals():
+    win = {m: {"best": "lp1_lv1", "separated": False} for m in
+           ("accuracy", "diversity", "multimodality", "fid_train", "fid_test")}  # fmt: skip
+    win["accuracy"] = {"best": "lp2_lv2", "separated": True}
+    win["multimodality"] = {"best": "lp2_lv0.5", "separated": False}
+    got = {c: (ok, sep) for c, ok, sep in actor_figs.claims(win)}
+    assert got == {"(2, 2) best on accuracy": (True, True),
+                   "(2, 2) best on diversity": (False, False),
+                   "λ_P > λ_V best on multimodality": (True, False),
+                   "(1, 1) best on FID (train)": (True, False),
+                   "(1, 1) best on FID (test)": (True, False)}  # fmt: skip

@@ -142,6 +142,26 @@ def winners(rows: dict, methods, real: str = "real") -> dict:
     return out
 
 
+def claims(win: dict) -> list[tuple[str, bool, bool]]:
+    """The seed's five claims about the sweep, judged on :func:`winners`' output:
+    ``[(claim, holds on the means, the winner's interval clear of the runner-up's)]``."""
+
+    def weights(m):
+        lp, lv = m[2:].split("_lv")
+        return float(lp), float(lv)
+
+    checks = [
+        ("(2, 2) best on accuracy", "accuracy", lambda m: m == "lp2_lv2"),
+        ("(2, 2) best on diversity", "diversity", lambda m: m == "lp2_lv2"),
+        ("λ_P > λ_V best on multimodality", "multimodality",
+         lambda m: weights(m)[0] > weights(m)[1]),
+        ("(1, 1) best on FID (train)", "fid_train", lambda m: m == "lp1_lv1"),
+        ("(1, 1) best on FID (test)", "fid_test", lambda m: m == "lp1_lv1"),
+    ]  # fmt: skip
+    return [(text, ok(win[metric]["best"]), bool(win[metric]["separated"]))
+            for text, metric, ok in checks]  # fmt: skip
+
+
 def _cell_label(method: str) -> str:
     lp, lv = method[2:].split("_lv")
     return f"({lp}, {lv})"
@@ -192,17 +212,12 @@ def markdown(out: dict, dataset: str) -> str:
         sep = ("its interval clears the runner-up's" if w["separated"]
                else "within the intervals of the runner-up")  # fmt: skip
         lines.append(f"- {s}: {_cell_label(w['best'])} ({sep}, {_cell_label(w['runner_up'])})")
-    claims = [
-        ("(2, 2) best on accuracy", win["accuracy"]["best"] == "lp2_lv2"),
-        ("(2, 2) best on diversity", win["diversity"]["best"] == "lp2_lv2"),
-        ("λ_P > λ_V best on multimodality",
-         float(win["multimodality"]["best"][2:].split("_lv")[0])
-         > float(win["multimodality"]["best"].split("_lv")[1])),
-        ("(1, 1) best on FID (train)", win["fid_train"]["best"] == "lp1_lv1"),
-        ("(1, 1) best on FID (test)", win["fid_test"]["best"] == "lp1_lv1"),
-    ]  # fmt: skip
     lines += ["", "The seed's claims:", ""]
-    lines += [f"- {c}: {'holds' if ok else 'does not hold'} here" for c, ok in claims]
+    for c, ok, sep in claims(win):
+        verdict = ("holds, its interval clear of the runner-up's" if ok and sep
+                   else "holds on the means, within the runner-up's interval" if ok
+                   else "does not hold")  # fmt: skip
+        lines.append(f"- {c}: {verdict} here")
     src = cells_of(out["sources"])
     present = [r for r in SOURCE_ROWS if (r, SCORES[0]) in src]
     if present:
