@@ -279,5 +279,18 @@ def test_estimate_corrects_for_a_slower_machine():
     specs = [type("Spec", (), {"id": i})() for i in ("a", "b", "c")]
     bar = runner._Progress(specs, {"a": 1.0, "b": 10.0, "c": None}, enabled=False)
     assert bar._left(["a", "b", "c"]) == "~00:16 left, 1 never timed: a guess"  # 1 + 10 + median
-    bar.done(2.0)  # "a" took twice its estimate here
-    assert bar._left(["b", "c"]) == "~00:31 left, 1 never timed: a guess"  # (10 + 5.5) x 2
+    bar.done(2.0)  # "a" took twice its 1 s: weak evidence, the pace moves a little
+    assert bar._left(["b", "c"]) == "~00:18 left, 1 never timed: a guess"  # 15.5 x 7 / 6
+    bar.done(20.0)  # "b" took twice its 10 s too: now the rest go at about 2x
+    assert bar._left(["c"]) == "~00:09 left, 1 never timed: a guess"  # 5.5 x 27 / 16
+
+
+def test_a_sub_second_figure_taking_seconds_does_not_multiply_the_rest():
+    """A figure estimated at 0.3 s (last time it read what another figure computed) that
+    takes 7 s now must not make the next hour-long figure read as a day."""
+    specs = [type("Spec", (), {"id": i})() for i in ("a", "b")]
+    bar = runner._Progress(specs, {"a": 0.3, "b": 3600.0}, enabled=False,
+                           draw_estimates={"a": 0.3, "b": 3600.0})  # fmt: skip
+    bar.done(7.0, draw_seconds=7.0)
+    left = bar._left(["b"])
+    assert left.startswith("~2:") or left.startswith("~1:"), left  # 1-3 h, not 23 h

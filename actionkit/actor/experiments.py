@@ -297,9 +297,14 @@ def _curves_run(member, seed: int, fit: Mapping, j: int) -> dict:
 def _stopping_text(tc: T.TrainConfig) -> str:
     if not tc.early_stop:
         return f"fixed {tc.steps} steps, the last parameters kept"
-    return (f"validated every {tc.eval_every} steps on FID of samples drawn with validation "
-            f"keys against the training split; the best kept; stopped after {tc.patience} "
-            f"validations without a {100 * tc.min_improvement:g} % gain; cap {tc.steps} steps")
+    drops = (f"the learning rate drops {1 / tc.drop_factor:g}x after {tc.patience} validations "
+             f"without a {100 * tc.min_improvement:g} % gain ({tc.lr_drops} time(s)), and the "
+             f"model stops when {tc.patience} more pass without one") if tc.lr_drops else (
+             f"stopped after {tc.patience} validations without a "
+             f"{100 * tc.min_improvement:g} % gain")  # fmt: skip
+    return (f"validated every {tc.eval_every} steps on the FID of samples drawn with "
+            f"validation keys against fixed real crops of the validation split; {drops}; "
+            f"the best validated parameters kept; cap {tc.steps} steps")
 
 
 def run_dataset(

@@ -322,16 +322,20 @@ class _Progress:
         self.bar.set_postfix_str(self._left(self.ids[i:]), refresh=False)
         self.bar.refresh()
 
+    PRIOR_S = 5.0  # seconds of drawing believed to go at the manifest's pace before any
+
     def _pace(self) -> float:
         """How much slower than estimated this run goes (this machine vs the one that
-        timed the manifest), from the figures drawn so far that had an estimate."""
-        estimated = sum(e for _, e in self.draws)
-        if estimated > 0:
-            return sum(t for t, _ in self.draws) / estimated
-        done = [(t, self.estimates[i]) for i, t in zip(self.ids, self.times)
-                if self.estimates[i]]  # fmt: skip
-        estimated = sum(e for _, e in done)
-        return sum(t for t, _ in done) / estimated if estimated > 0 else 1.0
+        timed the manifest), from the figures drawn so far that had an estimate.
+
+        The ratio starts from :attr:`PRIOR_S` seconds at pace 1, so that a figure
+        estimated at a fraction of a second (it read what another figure computed) and
+        taking a few seconds now cannot multiply the rest by 20; a machine that is
+        really slower shows it over the first figures of a few seconds."""
+        pairs = self.draws or [(t, self.estimates[i]) for i, t in zip(self.ids, self.times)
+                               if self.estimates[i]]  # fmt: skip
+        drawn, estimated = sum(t for t, _ in pairs), sum(e for _, e in pairs)
+        return (drawn + self.PRIOR_S) / (estimated + self.PRIOR_S)
 
     def _left(self, ids: list[str]) -> str:
         from tqdm import tqdm
