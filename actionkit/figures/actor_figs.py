@@ -300,7 +300,7 @@ def curves_figure(ctx: FigureContext, dataset: str) -> Figure:
     fig.suptitle(f"Training ACTOR on {dataset}: every model of every seed (kept step marked)",
                  x=0.01, ha="left", fontsize=12, color=TITLE_COLOR)  # fmt: skip
     axes = fig.subplots(1, 4)
-    panels = (("criterion", "validation FID (train split), log", "the stopping criterion"),
+    panels = (("criterion", "validation FID (validation split), log", "the stopping criterion"),
               ("accuracy", "accuracy of samples (%)", "the evaluator on samples"),
               ("kl_per_sample", "KL per crop (nats), log", "what the latent carries"),
               ("mu_spread", "std of μ over crops", "posterior-mean spread"))  # fmt: skip

@@ -23,9 +23,11 @@ import numpy as np
 ESTIMATION_PACKAGES = ("actionkit.estimate", "actionkit.body", "actionkit.motion",
                        "actionkit.metrics", "actionkit.memory",
                        "actionkit.predict.tables")  # fmt: skip
-CLASSIFIER_PACKAGES = ("actionkit.predict", "actionkit.actor", "actionkit.estimate",
-                       "actionkit.body", "actionkit.motion", "actionkit.metrics",
-                       "actionkit.memory")  # fmt: skip
+# (of ACTOR, the evaluator and the data it reads: its training and tables do not count)
+CLASSIFIER_PACKAGES = ("actionkit.predict", "actionkit.actor.evaluate", "actionkit.actor.data",
+                       "actionkit.actor.rows", "actionkit.actor.body", "actionkit.actor.sources",
+                       "actionkit.actor.runs", "actionkit.estimate", "actionkit.body",
+                       "actionkit.motion", "actionkit.metrics", "actionkit.memory")  # fmt: skip
 SHOWN_FILE = "estimate_shown.json"
 SHOWN_FORMAT = "actionkit-estimate-shown-v1"
 
