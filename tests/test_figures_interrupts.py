@@ -294,3 +294,18 @@ def test_a_sub_second_figure_taking_seconds_does_not_multiply_the_rest():
     bar.done(7.0, draw_seconds=7.0)
     left = bar._left(["b"])
     assert left.startswith("~2:") or left.startswith("~1:"), left  # 1-3 h, not 23 h
+
+
+def test_two_runs_into_one_folder_keep_each_others_entries(tmp_path):
+    """A run writes its manifest merged with what is on disk now, not with the manifest it
+    read when it started: a second run that drew a figure meanwhile keeps its entry."""
+    out = tmp_path / "out"
+    with registered(test_a=tiny, test_b=tiny):
+        make_figures(out_dir=out, cache_dir=tmp_path / "c", only=["test_a"], progress=False)
+        started = runner._matching_entries(out)  # run 1's snapshot: test_a alone
+        make_figures(out_dir=out, cache_dir=tmp_path / "c", only=["test_b"], progress=False)
+        entry = dict(started["test_a"], wall_time_s=9.0)  # run 1 redraws test_a, then writes
+        runner._write_manifest(out, ["test_a", "test_b"], started, {"test_a": entry},
+                               keep_others=True)  # fmt: skip
+        assert set(manifest(out)) == {"test_a", "test_b"}
+        assert manifest(out)["test_a"]["wall_time_s"] == 9.0

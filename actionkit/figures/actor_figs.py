@@ -24,6 +24,7 @@ import math
 import numpy as np
 from matplotlib.figure import Figure
 
+from .committed import copy_committed
 from .registry import FigureContext, register, register_bound
 from .style import TITLE_COLOR
 
@@ -55,7 +56,8 @@ def dataset_results(ctx: FigureContext, dataset: str) -> dict:
               f"checkout's code, config and data (fingerprint); drawn from them, nothing "
               f"trained (--force retrains)", flush=True)  # fmt: skip
         if ctx.out_dir is not None:
-            _copy_committed(ctx, committed.result_files(dataset))
+            copy_committed(ctx.out_dir / "results", committed.result_files(dataset),
+                           committed.results_folder())  # fmt: skip
             _write_markdown(ctx, found, dataset)
         _RESULTS[key] = found
         return found
@@ -80,21 +82,6 @@ def dataset_results(ctx: FigureContext, dataset: str) -> dict:
         _write_markdown(ctx, out, dataset)
     _RESULTS[key] = out
     return out
-
-
-def _copy_committed(ctx: FigureContext, names) -> None:
-    """The committed files ``names`` into ``ctx.out_dir / "results"`` when that is another
-    folder than the checkout's ``figures/results``."""
-    from .._io import atomic_open
-    from ..actor import committed
-
-    src, dst = committed.results_folder(), ctx.out_dir / "results"
-    dst.mkdir(parents=True, exist_ok=True)
-    if dst.resolve() == src.resolve():
-        return
-    for name in names:
-        with atomic_open(dst / name, "wb") as fh:
-            fh.write((src / name).read_bytes())
 
 
 def _write_markdown(ctx: FigureContext, out: dict, dataset: str) -> None:
@@ -474,7 +461,8 @@ def shown_model(ctx: FigureContext, dataset: str):
         print(f"ACTOR, {dataset}: the committed actor_model_{dataset}.npz matches this "
               f"checkout (fingerprint); samples drawn from it, nothing trained", flush=True)
         if ctx.out_dir is not None:
-            _copy_committed(ctx, [committed.model_file(dataset).name])
+            copy_committed(ctx.out_dir / "results", [committed.model_file(dataset).name],
+                           committed.results_folder())  # fmt: skip
     else:
         model = _trained_model(ctx, dataset, 0)
         if ctx.out_dir is not None:

@@ -38,6 +38,21 @@ def results_folder() -> Path:
     return REPO_ROOT / "figures" / "results"
 
 
+def copy_committed(folder, names, src=None) -> None:
+    """The committed files ``names`` of ``src`` (default ``figures/results``) into
+    ``folder`` (a figures run into another output folder keeps every number beside its
+    PNGs), atomically; nothing to do when the two are one folder."""
+    from .._io import atomic_open
+
+    src, folder = Path(results_folder() if src is None else src), Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    if folder.resolve() == src.resolve():
+        return
+    for name in names:
+        with atomic_open(folder / name, "wb") as fh:
+            fh.write((src / name).read_bytes())
+
+
 def _fingerprint(config: dict, packages) -> str:
     from .. import fingerprint as FP
     from ..body.makehuman.build import BODY_FILE

@@ -234,7 +234,7 @@ def estimation_records(ctx: FigureContext) -> dict:
         print("estimation: the committed estimation_*.json match this checkout (fingerprint); "
               "drawn from them, nothing trained", flush=True)  # fmt: skip
         if folder is not None:
-            _copy_committed(folder, [f"estimation_{d}.json" for d in found])
+            committed.copy_committed(folder, [f"estimation_{d}.json" for d in found])
     elif folder is not None:
         folder.mkdir(parents=True, exist_ok=True)
         paths = report.estimation_report(cache=ctx.cache, folder=folder, progress=True)
@@ -250,19 +250,6 @@ def estimation_records(ctx: FigureContext) -> dict:
                  for d in ("synthetic", "cmu")}  # fmt: skip
     _ESTIMATION[key] = found
     return found
-
-
-def _copy_committed(folder, names) -> None:
-    from .._io import atomic_open
-    from . import committed
-
-    src = committed.results_folder()
-    folder.mkdir(parents=True, exist_ok=True)
-    if folder.resolve() == src.resolve():
-        return
-    for name in names:
-        with atomic_open(folder / name, "wb") as fh:
-            fh.write((src / name).read_bytes())
 
 
 def draw_regressor_comparison(fig: Figure, found: dict) -> Figure:

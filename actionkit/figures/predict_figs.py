@@ -20,6 +20,7 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.figure import Figure
 
+from .committed import copy_committed
 from .registry import FigureContext, register, register_bound
 from .style import TITLE_COLOR
 
@@ -96,7 +97,7 @@ def dataset_records(ctx: FigureContext, dataset: str) -> dict:
                   f"trained (--force retrains)", flush=True)  # fmt: skip
             _RECORDS[key] = found
             if ctx.out_dir is not None:
-                _copy_committed(ctx, dataset)
+                copy_committed(ctx.out_dir / "results", _result_files(dataset))
                 _write_markdown(ctx, dataset, *found)
             return found
     import jax
@@ -149,20 +150,6 @@ def _result_files(dataset: str) -> list[str]:
     return [f"{t}_{dataset}.json" for t in (*E.TABLES, "table6")] + [
         f"predictor_curves_{dataset}.json"
     ]
-
-
-def _copy_committed(ctx: FigureContext, dataset: str) -> None:
-    """The committed files into ``ctx.out_dir / "results"`` when that is another folder."""
-    from .._io import atomic_open
-    from ..paths import REPO_ROOT
-
-    src, dst = REPO_ROOT / "figures" / "results", ctx.out_dir / "results"
-    dst.mkdir(parents=True, exist_ok=True)
-    if dst.resolve() == src.resolve():
-        return
-    for name in _result_files(dataset):
-        with atomic_open(dst / name, "wb") as fh:
-            fh.write((src / name).read_bytes())
 
 
 def _write_markdown(ctx: FigureContext, dataset: str, records, acc, runs) -> None:

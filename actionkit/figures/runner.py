@@ -37,6 +37,7 @@ from .._io import atomic_open, commit_temporary, new_temporary, remove_stale_tem
 from .registry import FigureContext, FigureSpec, all_figures
 
 MANIFEST = "MANIFEST.json"
+MANIFEST_LOCK = ".MANIFEST.lock"  # runs into one folder merge their entries under it
 
 # (distribution, import name): always recorded, then recorded where installed
 _CORE_VERSIONS = [
@@ -491,11 +492,32 @@ def _write_manifest(out_dir: Path, known, old: dict, entries: dict, keep_others:
     failure: their PNG is still the old one) are kept; entries of figures no
     longer registered survive an ``--only`` run but not a full one.
     """
-    merged = [entries.get(i, old.get(i)) for i in known if i in entries or i in old]
-    if keep_others:
-        merged += [e for i, e in old.items() if i not in known]
-    manifest = {"generated_by": "actionkit figures", "figures": merged}
-    with atomic_open(out_dir / MANIFEST, "w") as fh:
-        json.dump(manifest, fh, indent=2)
-        fh.write("\n")
+    with _manifest_lock(out_dir):
+        # another run into the same folder may have drawn figures since this one started:
+        # their entries (PNG on disk, hash matching) win over this run's starting snapshot
+        base = {**old, **_matching_entries(out_dir)}
+        merged = [entries.get(i, base.get(i)) for i in known if i in entries or i in base]
+        if keep_others:
+            merged += [e for i, e in base.items() if i not in known]
+        manifest = {"generated_by": "actionkit figures", "figures": merged}
+        with atomic_open(out_dir / MANIFEST, "w") as fh:
+            json.dump(manifest, fh, indent=2)
+            fh.write("\n")
     return manifest
+
+
+@contextlib.contextmanager
+def _manifest_lock(out_dir: Path):
+    """An exclusive lock on ``out_dir``'s manifest for a read-merge-write (POSIX ``flock``
+    on a lock file beside it; where there is none, no lock: one run at a time)."""
+    try:
+        import fcntl
+    except ImportError:  # Windows
+        yield
+        return
+    with open(out_dir / MANIFEST_LOCK, "a+b") as fh:
+        fcntl.flock(fh, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)
