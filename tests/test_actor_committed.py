@@ -42,6 +42,11 @@ def test_current_files_are_read_and_stale_or_foreign_ones_are_not(tmp_path):
     assert A.committed_results("synthetic", folder=tmp_path) is None
     _write(tmp_path, "synthetic", want, stale=True)
     assert A.committed_results("synthetic", folder=tmp_path) is None
+    _write(tmp_path, "synthetic", want)
+    records = tables.load_results(tmp_path / A.result_files("synthetic")[0])[1]
+    tables.write_results(tmp_path / A.result_files("synthetic")[0], records,
+                         {"fingerprint": want, "classes": "ab"})  # fmt: skip
+    assert A.committed_results("synthetic", folder=tmp_path) is None  # classes not a list
     (tmp_path / A.result_files("synthetic")[2]).write_text("{not json", encoding="utf-8")
     assert A.committed_results("synthetic", folder=tmp_path) is None
 

@@ -78,10 +78,13 @@ def committed_results(dataset: str, preset: str = "default", folder=None) -> dic
         doc = curves.load_curves(curves_file)
     except (OSError, ValueError):
         return None
-    for m in (meta, sources_meta, doc["meta"]):
-        if m.get("fingerprint") != want or "stale" in m:
+    for m in (meta, sources_meta, doc.get("meta")):
+        if not isinstance(m, dict) or m.get("fingerprint") != want or "stale" in m:
             return None
-    return {"classes": tuple(meta["classes"]), "sweep": sweep, "sources": sources, "meta": meta,
+    classes = meta.get("classes")
+    if not (isinstance(classes, list) and all(isinstance(c, str) for c in classes)):
+        return None
+    return {"classes": tuple(classes), "sweep": sweep, "sources": sources, "meta": meta,
             "curves": doc["runs"]}  # fmt: skip
 
 
