@@ -9,7 +9,7 @@ from actionkit import cache as cache_module
 from actionkit import curves
 from actionkit.actor import experiments as X
 from actionkit.actor.fit import CURVES
-from actionkit.figures import actor_figs
+from actionkit.figures import actor_figs, actor_tables
 from actionkit.figures.registry import FigureContext
 
 
@@ -65,10 +65,10 @@ def test_the_latent_table_reads_each_seeds_kept_validation():
     group = [("true", (1.0, 1.0)), ("regressor", (1.0, 1.0))]
     fits = [_fit(2, 6, rng) for _ in (0, 1)]
     runs = [X._curves_run(m, s, fits[s], j) for s in (0, 1) for j, m in enumerate(group)]
-    kept = actor_figs.kept_values(runs)
+    kept = actor_tables.kept_values(runs)
     want = [fits[s]["curves"][0]["accuracy_mu"][runs[2 * s]["best_epoch"] - 1] for s in (0, 1)]
     np.testing.assert_allclose(kept["lp1_lv1"]["accuracy_mu"], want)
-    lines = actor_figs._latent_lines(runs)
+    lines = actor_tables._latent_lines(runs)
     row = next(line for line in lines if line.startswith("| (1, 1) |"))
     assert f"| {100 * np.mean(want):.1f} |" in row and row.startswith("| (1, 1) | 2 |")
     assert any(line.startswith("| ACTOR* (regressor) | 2 |") for line in lines)
