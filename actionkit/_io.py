@@ -12,11 +12,14 @@ whose process is gone.
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import re
 import tempfile
 import time
 from pathlib import Path
+
+import numpy as np
 
 # .NAME.PID.RANDOM.tmpSUFFIX, the names atomic_path gives its temporaries
 _TEMP = re.compile(r"\.(?P<name>.+)\.(?P<pid>\d+)\.[^.]+\.tmp[^/]*\Z")
@@ -205,3 +208,49 @@ def read_json_document(path, schema: str) -> dict:
         got = doc.get("schema") if isinstance(doc, dict) else type(doc).__name__
         raise ValueError(f"{path}: schema: expected {schema!r}, got {got!r}")
     return doc
+
+
+# --- arrays in JSON ----------------------------------------------------------------------
+# {"dtype", "shape", "values"}: each float32 as the double it exactly is, so it reads back
+# to the same bits (its repr does too; str() of a NumPy scalar follows print options)
+ARRAY_KEYS = frozenset({"dtype", "shape", "values"})
+MAX_JSON_ARRAY = 10_000_000  # numbers in one array: far above any the kit writes
+
+
+def array_to_json(a) -> dict:
+    """A NumPy array as ``{"dtype", "shape", "values"}`` (values flattened, C order)."""
+    a = np.asarray(a)
+    return {"dtype": str(a.dtype), "shape": list(a.shape), "values": a.ravel().tolist()}
+
+
+def array_from_json(doc, where: str, dtypes=("float32", "float64", "int64")) -> np.ndarray:
+    """The array :func:`array_to_json` wrote; a ValueError names ``where`` and what is wrong
+    (another dtype, a shape that is not a list of sizes, a count that does not match it, a
+    value that is not a finite number of the dtype's kind)."""
+    if not isinstance(doc, dict) or set(doc) != ARRAY_KEYS:
+        raise ValueError(f"{where}: expected an object with keys dtype, shape, values, "
+                         f"got {str(doc)[:80]}")  # fmt: skip
+    if doc["dtype"] not in dtypes:
+        raise ValueError(f"{where}: dtype: expected one of {list(dtypes)}, got {doc['dtype']!r}")
+    shape, values = doc["shape"], doc["values"]
+    if not (isinstance(shape, list) and len(shape) <= 32
+            and all(type(n) is int and 0 <= n <= MAX_JSON_ARRAY for n in shape)):  # fmt: skip
+        raise ValueError(f"{where}: shape: expected a list of sizes, got {str(shape)[:80]}")
+    size = math.prod(shape)
+    if not isinstance(values, list) or len(values) != size or size > MAX_JSON_ARRAY:
+        got = len(values) if isinstance(values, list) else type(values).__name__
+        raise ValueError(f"{where}: values: expected a list of {size} numbers, got {got}")
+    integer = np.dtype(doc["dtype"]).kind in "iu"
+    kinds = (int,) if integer else (int, float)
+    if not all(type(x) in kinds and (integer or math.isfinite(x)) for x in values):
+        kind = "integers" if integer else "finite numbers"
+        raise ValueError(f"{where}: values: expected {kind}")
+    if integer:
+        info = np.iinfo(doc["dtype"])
+        if values and not (info.min <= min(values) and max(values) <= info.max):
+            raise ValueError(f"{where}: values: outside {doc['dtype']}'s range")
+        return np.asarray(values, doc["dtype"]).reshape(shape)
+    out = np.asarray(values, np.float64)
+    if doc["dtype"] == "float32" and np.any(np.abs(out) > np.finfo(np.float32).max):
+        raise ValueError(f"{where}: values: outside float32's range")
+    return out.astype(doc["dtype"]).reshape(shape)

@@ -36,3 +36,44 @@ def test_mode_is_checked(tmp_path):
     with pytest.raises(ValueError, match="mode: expected 'w' or 'wb', got 'a'"):
         with atomic_open(tmp_path / "x", "a"):
             pass
+
+
+def test_arrays_round_trip_through_json_exactly():
+    import json
+
+    import numpy as np
+
+    from actionkit._io import array_from_json, array_to_json
+
+    rng = np.random.default_rng(0)
+    for a in (rng.standard_normal((3, 4)).astype(np.float32), np.arange(6).reshape(2, 3),
+              np.float32([np.finfo(np.float32).max, np.finfo(np.float32).tiny, -0.0]),
+              np.zeros((0, 5), np.float32)):  # fmt: skip
+        doc = json.loads(json.dumps(array_to_json(a)))
+        back = array_from_json(doc, "x")
+        assert back.dtype == a.dtype and back.shape == a.shape
+        assert back.tobytes() == a.tobytes()
+
+
+@pytest.mark.parametrize(
+    ("doc", "message"),
+    [
+        ({"dtype": "float32", "shape": [2]}, "keys dtype, shape, values"),
+        ({"dtype": "object", "shape": [1], "values": [1.0]}, "dtype: expected one of"),
+        ({"dtype": "float32", "shape": [-1], "values": []}, "shape: expected a list of sizes"),
+        ({"dtype": "float32", "shape": [True], "values": [1.0]}, "shape: expected"),
+        ({"dtype": "float32", "shape": [10**30], "values": []}, "shape: expected"),
+        ({"dtype": "float32", "shape": [2, 2], "values": [1.0]}, "a list of 4 numbers, got 1"),
+        ({"dtype": "float32", "shape": [1], "values": ["1"]}, "finite numbers"),
+        ({"dtype": "float32", "shape": [1], "values": [float("nan")]}, "finite numbers"),
+        ({"dtype": "float32", "shape": [1], "values": [1e300]}, "outside float32's range"),
+        ({"dtype": "int64", "shape": [1], "values": [1.5]}, "integers"),
+        ({"dtype": "int64", "shape": [1], "values": [2**70]}, "outside int64's range"),
+    ],
+)
+def test_a_malformed_json_array_is_refused_by_name(doc, message):
+    from actionkit._io import array_from_json
+
+    with pytest.raises(ValueError, match=message) as err:
+        array_from_json(doc, "results.json: shown.rows")
+    assert str(err.value).startswith("results.json: shown.rows")

@@ -12,9 +12,9 @@
 Each dataset's records are written once per process to ``results/actor_sweep_{dataset}
 .json`` and ``results/actor_sources_{dataset}.json`` (the predictor's schema) and as
 markdown to ``actor_tables_{dataset}.md`` (:mod:`~actionkit.figures.actor_tables`), with the
-winners of each metric and the seed's claims checked. Everything comes from :mod:`actionkit.actor.experiments` through the
-cache (budget: 30 minutes for both datasets from scratch, given the estimates of chapter
-04).
+winners of each metric and the seed's claims checked. Everything comes from
+:mod:`actionkit.actor.experiments` through the cache, or from the committed records when
+their fingerprint is current.
 """
 
 from __future__ import annotations

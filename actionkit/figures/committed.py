@@ -14,10 +14,11 @@ matches draws from them; any other, or ``--force``, recomputes and rewrites them
 from __future__ import annotations
 
 import dataclasses
-import math
 from pathlib import Path
 
 import numpy as np
+
+from .._io import array_from_json, array_to_json, write_json
 
 # the packages the numbers pass through (the students' stubs compute nothing of them)
 ESTIMATION_PACKAGES = ("actionkit.estimate", "actionkit.body", "actionkit.motion",
@@ -174,37 +175,19 @@ def shown_from_results(results: dict, dataset: str, *, frames: int = 5) -> dict:
     }  # fmt: skip
 
 
-def _array(a) -> dict:
-    a = np.asarray(a)
-    return {"dtype": str(a.dtype), "shape": list(a.shape), "values": [float(x) for x in a.ravel()]}
-
-
-def _from_array(doc, where: str) -> np.ndarray:
-    if not isinstance(doc, dict) or doc.get("dtype") not in ("float32", "float64"):
-        raise ValueError(f"{where}: expected {{dtype: float32|float64, shape, values}}, "
-                         f"got {str(doc)[:80]}")  # fmt: skip
-    shape, values = doc.get("shape"), doc.get("values")
-    if not (isinstance(shape, list) and all(isinstance(n, int) and 0 <= n <= 10_000
-                                            for n in shape)):  # fmt: skip
-        raise ValueError(f"{where}: shape: expected a list of sizes, got {shape!r}")
-    if not isinstance(values, list) or len(values) != math.prod(shape):
-        raise ValueError(f"{where}: values: expected {math.prod(shape)} numbers")
-    if not all(isinstance(x, (int, float)) and math.isfinite(x) for x in values):
-        raise ValueError(f"{where}: values: expected finite numbers")
-    return np.asarray(values, np.float64).astype(doc["dtype"]).reshape(shape)
+def _floats(doc, where: str) -> np.ndarray:
+    return array_from_json(doc, where, ("float32", "float64"))
 
 
 def write_shown(path, shown: dict, fingerprint: str) -> Path:
     """``shown`` (``{dataset: shown_from_results(...)}``) as JSON, atomically; each float32
     as the double it exactly is."""
-    from .._io import write_json
-
     out = {}
     for dataset, s in shown.items():
-        out[dataset] = {**s,
-                        "rows": {k: {"pose": _array(r["pose"]), "betas": _array(r["betas"])}
-                                 for k, r in s["rows"].items()},
-                        "joints": {k: _array(v) for k, v in s["joints"].items()}}  # fmt: skip
+        rows = {k: {"pose": array_to_json(r["pose"]), "betas": array_to_json(r["betas"])}
+                for k, r in s["rows"].items()}  # fmt: skip
+        joints = {k: array_to_json(v) for k, v in s["joints"].items()}
+        out[dataset] = {**s, "rows": rows, "joints": joints}
     return write_json(path, {"format": SHOWN_FORMAT, "fingerprint": fingerprint, "shown": out})
 
 
@@ -228,11 +211,11 @@ def read_shown(path) -> tuple[str, dict]:
         try:
             out[dataset] = {
                 "clip": str(s["clip"]), "picks": [int(p) for p in s["picks"]],
-                "rows": {k: {"pose": _from_array(r["pose"], f"{where}.rows.{k}.pose"),
-                             "betas": _from_array(r["betas"], f"{where}.rows.{k}.betas")}
+                "rows": {k: {"pose": _floats(r["pose"], f"{where}.rows.{k}.pose"),
+                             "betas": _floats(r["betas"], f"{where}.rows.{k}.betas")}
                          for k, r in s["rows"].items()},
                 "clip_error": {k: float(v) for k, v in s["clip_error"].items()},
-                "joints": {k: _from_array(v, f"{where}.joints.{k}")
+                "joints": {k: _floats(v, f"{where}.joints.{k}")
                            for k, v in s["joints"].items()},
                 "mean_error": {k: float(v) for k, v in s["mean_error"].items()},
                 "clips": int(s["clips"]), "frames": int(s["frames"]),

@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._io import ARRAY_KEYS, array_from_json, array_to_json
 from .registry import FigureContext
 
 PRESET = "default"
@@ -123,10 +124,7 @@ def compute(ctx: FigureContext) -> dict:
 
 def _to_json(value):
     if isinstance(value, np.ndarray):
-        # a float32 as the double it is exactly (its repr reads back to the same float32;
-        # str() of a NumPy scalar would follow the process's print options)
-        values = value.ravel().tolist()
-        return {"dtype": str(value.dtype), "shape": list(value.shape), "values": values}
+        return array_to_json(value)
     if isinstance(value, dict):
         return {k: _to_json(v) for k, v in value.items()}
     if isinstance(value, list):
@@ -135,13 +133,8 @@ def _to_json(value):
 
 
 def _from_json(value, where: str):
-    if isinstance(value, dict) and set(value) == {"dtype", "shape", "values"}:
-        if value["dtype"] not in ("float32", "int64"):
-            raise ValueError(f"{where}: expected float32 or int64 arrays, got {value['dtype']!r}")
-        a = np.asarray(value["values"], dtype=value["dtype"])
-        if a.ndim != 1 or a.size != int(np.prod(value["shape"], dtype=np.int64)):
-            raise ValueError(f"{where}: {a.size} values for shape {value['shape']}")
-        return a.reshape(value["shape"])
+    if isinstance(value, dict) and set(value) == ARRAY_KEYS:
+        return array_from_json(value, where, ("float32", "int64"))
     if isinstance(value, dict):
         return {k: _from_json(v, f"{where}.{k}") for k, v in value.items()}
     if isinstance(value, list):
