@@ -255,6 +255,33 @@ def test_a_figure_computing_what_another_was_charged_with_keeps_the_estimate_san
     assert int(left[-1][0]) * 60 + int(left[-1][1]) <= 5  # at test_b: its drawing only
 
 
+def test_a_result_recomputed_under_a_new_key_is_not_counted_again(tmp_path, capsys):
+    """The manifest recorded test_b's model under an older code's key; test_a computes the
+    model under the current one: test_b is then estimated at its drawing time, not at the
+    hour the old key's compute took (the old key is missing for good)."""
+    import re
+
+    out = tmp_path / "out"
+    out.mkdir()
+    model = {"name": "test_model", "key": "0" * 64, "compute_s": 3600.0}  # the old key
+    old = [
+        {"id": "test_a", "wall_time_s": 1.0, "draw_time_s": 1.0, "cache": []},
+        {"id": "test_b", "wall_time_s": 3601.0, "draw_time_s": 1.0, "cache": [model]},
+    ]
+    (out / "MANIFEST.json").write_text(json.dumps({"figures": old}))
+
+    def uses_model(ctx):
+        ctx.cache.get_or_compute("test_model", {"code": "new"}, lambda: [1.0])
+        return tiny(ctx)
+
+    with registered(test_a=uses_model, test_b=uses_model):
+        make_figures(out_dir=out, cache_dir=tmp_path / "c", progress=True,
+                     only=["test_a", "test_b"])  # fmt: skip
+    left = re.findall(r"~(\d+:)?(\d\d):(\d\d) left", capsys.readouterr().err)
+    assert left[0][0] == "1:"  # before anything ran: the old compute time is the best guess
+    assert left[-1][0] == "" and int(left[-1][1]) == 0, left  # at test_b: seconds
+
+
 def test_estimate_of_a_cached_figure_is_its_drawing_time(tmp_path, capsys):
     out = tmp_path / "out"
     calls = []

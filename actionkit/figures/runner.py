@@ -255,12 +255,16 @@ def _interrupts_held():
 # --- estimates ---------------------------------------------------------------------------------
 
 
-def _estimate(entry: dict | None, cache, force: bool, charged: set | None = None) -> float | None:
+def _estimate(entry: dict | None, cache, force: bool, charged: set | None = None,
+              produced: frozenset | set = frozenset()) -> float | None:  # fmt: skip
     """Seconds a figure should take now, from its last entry; ``None`` when unknown.
 
     A missing cache entry adds its compute time. With ``charged`` (the entries already
     counted for figures drawn before), an entry several figures share counts once: the
-    first figure computes it, the others read it."""
+    first figure computes it, the others read it. A missing entry whose name is in
+    ``produced`` (results this run has computed or read already) adds nothing: the run has
+    its current version, and the key the manifest recorded is an older code's, which
+    nobody will ask for again."""
     seconds = _draw_estimate(entry)
     if seconds is None:
         return None
@@ -268,7 +272,7 @@ def _estimate(entry: dict | None, cache, force: bool, charged: set | None = None
         if not isinstance(used, dict):
             return None
         name_key = (str(used.get("name")), str(used.get("key")))
-        missing = force or not cache.has(*name_key)
+        missing = (force or not cache.has(*name_key)) and name_key[0] not in produced
         if missing and (charged is None or name_key not in charged):
             cost = used.get("compute_s")
             if not isinstance(cost, int | float):
@@ -448,6 +452,7 @@ def make_figures(
     failed: list[tuple[str, BaseException]] = []
     draw_estimates = {s.id: _draw_estimate(old.get(s.id)) for s in specs}
     bar = _Progress(specs, estimates, progress, draw_estimates)
+    produced: set = set()  # names of the cached results this run has computed or read
     try:
         with _agg_backend(), _sigterm_as_interrupt():
             for i, spec in enumerate(specs):
@@ -471,8 +476,10 @@ def make_figures(
                         entries[spec.id] = {**entry, "versions": versions}
                         _write_manifest(out_dir, known, old, entries, keep_others=True)
                 # the rest re-estimated: what this figure computed is cached now
+                if spec.id in entries:
+                    produced.update(str(e["name"]) for e in entries[spec.id]["cache"])
                 charged: set = set()
-                rest = {s.id: _estimate(old.get(s.id), cache, force, charged)
+                rest = {s.id: _estimate(old.get(s.id), cache, force, charged, produced)
                         for s in specs[i + 1 :]}  # fmt: skip
                 drawn = entries[spec.id]["draw_time_s"] if spec.id in entries else None
                 bar.done(time.perf_counter() - start, drawn, rest)
