@@ -20,6 +20,7 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.figure import Figure
 
+from . import predict_claims
 from .committed import copy_committed
 from .registry import FigureContext, register, register_bound
 from .style import TITLE_COLOR
@@ -181,6 +182,7 @@ def markdown(records: dict, dataset: str, accuracy, runs=()) -> str:
             f"`results/predictor_curves_{dataset}.json`, `predictor_curves_{dataset}.png`).",
             "",
         ]
+    out += predict_claims.markdown(records, labels)
     for table, recs in records.items():
         rows = tables.aggregate(recs)
         for r in rows:
