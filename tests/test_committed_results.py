@@ -1,6 +1,6 @@
 """The predictor's committed records agree with their learning curves: every learned run
-the tables average has its steps, convergence and curves on file (records marked stale are
-waiting to be recomputed and are skipped)."""
+the tables average has its steps, convergence and curves on file, and every committed
+result is current: computed by main's code, config and data."""
 
 import numpy as np
 import pytest
@@ -16,8 +16,7 @@ RESULTS = REPO_ROOT / "figures" / "results"
 @pytest.mark.parametrize("dataset", E.DATASETS)
 def test_fresh_records_have_their_runs_curves(dataset):
     meta, _ = tables.load_results(RESULTS / f"table1_{dataset}.json")
-    if "stale" in meta:
-        pytest.skip(f"{dataset}: records marked stale ({meta['stale'].get('why', '')[:60]}...)")
+    assert "stale" not in meta, f"table1_{dataset}.json is marked stale: recompute it"
     doc = curves.load_curves(RESULTS / f"predictor_curves_{dataset}.json")
     on_file = {(r["method"], r["seed"]): r for r in doc["runs"]}
     expected = {(name, seed) for name in E.VARIANTS for seed in E.seeds_of(name)}
@@ -45,8 +44,7 @@ def test_fresh_records_match_the_code_that_computes_them(dataset):
     """A committed record is current: its fingerprint is main's (config, data, code)."""
     for table in (*E.TABLES, "table6"):
         meta, _ = tables.load_results(RESULTS / f"{table}_{dataset}.json")
-        if "stale" in meta:
-            pytest.skip(f"{dataset}: records marked stale")
+        assert "stale" not in meta, f"{table}_{dataset}.json is marked stale: recompute it"
         assert meta.get("fingerprint") == E.fingerprint(dataset), (
             f"{table}_{dataset}.json was computed by other code, config or data than main's: "
             f"recompute it (python3 tasks.py figures --only predictor_table1_{dataset} ...)"
@@ -153,8 +151,7 @@ def test_committed_actor_results_match_main(dataset):
     from actionkit.actor import committed as A
 
     meta, _ = tables.load_results(RESULTS / f"actor_sweep_{dataset}.json")
-    if "stale" in meta:
-        pytest.skip(f"{dataset}: ACTOR records marked stale")
+    assert "stale" not in meta, f"actor_sweep_{dataset}.json is marked stale"
     hint = f"recompute them (python3 tasks.py figures --only actor_sweep_{dataset} ...)"
     assert meta.get("fingerprint") == A.fingerprint(dataset), f"stale ACTOR records: {hint}"
     found = A.committed_results(dataset)
