@@ -73,6 +73,12 @@ def compile_cache_env() -> dict:
     return env
 
 
+# one pytest worker per core; a notebook's cells, and a test module's tests, stay together on
+# one worker (loadscope), in order, sharing their kernel and module fixtures. ``-n 0`` after
+# the command runs everything in this process
+PARALLEL = ["-n", "auto", "--dist", "loadscope"]
+
+
 def main(argv: list[str]) -> int:
     if not argv or argv[0] not in ("figures", "test", "bench", "env", "lab", "notebooks"):
         print(__doc__)
@@ -98,7 +104,7 @@ def main(argv: list[str]) -> int:
     return _run(
         [py, "-m", "pytest", "tests", "notebooks", "--nbval", "--nbval-current-env",
          "--nbval-sanitize-with", "notebooks/sanitize.cfg", "--nbval-cell-timeout", "900",
-         *rest],
+         *PARALLEL, *rest],
         cwd=ROOT, env=env,
     )  # fmt: skip
 
