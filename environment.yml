@@ -20,7 +20,7 @@ dependencies:
   - scikit-image>=0.24,<0.27
   # test extra
   - pytest>=8,<10
-  - pytest-xdist>=3.6,<4
+  - pytest-xdist>=3.8,<4
   - hypothesis>=6.100,<7
   - nbval>=0.11,<0.12
   - nbclient>=0.10,<0.12

@@ -74,9 +74,10 @@ def compile_cache_env() -> dict:
 
 
 # one pytest worker per core; a notebook's cells, and a test module's tests, stay together on
-# one worker (loadscope), in order, sharing their kernel and module fixtures. ``-n 0`` after
-# the command runs everything in this process
-PARALLEL = ["-n", "auto", "--dist", "loadscope"]
+# one worker (loadscope), in order, sharing their kernel and module fixtures. They are handed
+# out in the order given (notebooks first: they are the longest, and a long one left for the
+# end would run alone), not by their number of tests. ``-n 0`` runs all in this process
+PARALLEL = ["-n", "auto", "--dist", "loadscope", "--no-loadscope-reorder"]
 
 
 def main(argv: list[str]) -> int:
@@ -102,7 +103,7 @@ def main(argv: list[str]) -> int:
     # notebooks under nbval show static images: the same cells give live widgets in a lab
     env = {**compile_cache_env(), "ACTIONKIT_VIEWER": "static"}
     return _run(
-        [py, "-m", "pytest", "tests", "notebooks", "--nbval", "--nbval-current-env",
+        [py, "-m", "pytest", "notebooks", "tests", "--nbval", "--nbval-current-env",
          "--nbval-sanitize-with", "notebooks/sanitize.cfg", "--nbval-cell-timeout", "900",
          *PARALLEL, *rest],
         cwd=ROOT, env=env,

@@ -282,6 +282,28 @@ def test_a_result_recomputed_under_a_new_key_is_not_counted_again(tmp_path, caps
     assert left[-1][0] == "" and int(left[-1][1]) == 0, left  # at test_b: seconds
 
 
+def test_a_figure_drawn_from_committed_results_is_estimated_at_its_drawing(tmp_path):
+    """A fresh clone has an empty cache, but a figure whose results are committed and
+    current computes nothing: its estimate is its drawing time, not the hours its missing
+    cache entries once took (a fresh clone read "~10:24:34 left" for 7 minutes of work)."""
+    from actionkit.cache import Cache
+
+    entry = {"id": "test_x", "wall_time_s": 3601.0, "draw_time_s": 1.0,
+             "cache": [{"name": "model", "key": "0" * 64, "compute_s": 3600.0}]}  # fmt: skip
+    empty = Cache(tmp_path / "empty")
+    assert runner._estimate(entry, empty, force=False) == 3601.0
+    assert runner._estimate(entry, empty, force=False, reused=True) == 1.0
+    assert runner._estimate(entry, empty, force=True, reused=True) == 3601.0  # --force retrains
+
+    def broken():
+        raise OSError("unreadable")
+
+    spec = type("Spec", (), {"reused": staticmethod(broken)})()
+    assert runner._reuses(spec) is False  # a failing check counts as "computes"
+    spec.reused = lambda: True
+    assert runner._reuses(spec) is True
+
+
 def test_estimate_of_a_cached_figure_is_its_drawing_time(tmp_path, capsys):
     out = tmp_path / "out"
     calls = []

@@ -20,6 +20,7 @@ their fingerprint is current.
 from __future__ import annotations
 
 import math
+from functools import partial
 
 import numpy as np
 from matplotlib.figure import Figure
@@ -35,7 +36,7 @@ from .actor_tables import (  # noqa: F401 (the notebooks read ARROWS, claims, ..
     seeds_text,
     winners,
 )
-from .committed import copy_committed
+from .committed import copy_committed, current
 from .registry import FigureContext, register, register_bound
 from .style import TITLE_COLOR
 
@@ -136,7 +137,8 @@ def curves_figure(ctx: FigureContext, dataset: str) -> Figure:
 def _register_curves():
     for dataset in ("synthetic", "cmu"):
         register_bound(f"actor_curves_{dataset}", curves_figure, dataset, namespace=globals(),
-                       title=f"Learning curves of ACTOR ({dataset})")
+                       title=f"Learning curves of ACTOR ({dataset})",
+                       reused=partial(current, "actor", dataset))  # fmt: skip
 
 
 _register_curves()
@@ -238,7 +240,8 @@ def _register_tables():
             ("sources", sources_figure, "Real vs Real*: ACTOR on true and estimated poses"),
         ):
             register_bound(f"actor_{name}_{dataset}", fn, dataset, namespace=globals(),
-                           title=f"{title} ({dataset})")
+                           title=f"{title} ({dataset})",
+                           reused=partial(current, "actor", dataset))  # fmt: skip
 
 
 _register_tables()
@@ -382,14 +385,16 @@ for _dataset in ("synthetic", "cmu"):
     _draw.__name__ = f"actor_samples_{_dataset}"
     _draw.__doc__ = samples_figure.__doc__
     globals()[_draw.__name__] = register(
-        _draw.__name__, title=f"ACTOR's samples at 40-100 frames ({_dataset})"
+        _draw.__name__, title=f"ACTOR's samples at 40-100 frames ({_dataset})",
+        reused=partial(current, "actor_model", _dataset),
     )(_draw)
 
 
 # --- the left/right probe --------------------------------------------------------------------
 
 
-@register("actor_sides", title="Which side the one-sided synthetic actions use")
+@register("actor_sides", title="Which side the one-sided synthetic actions use",
+          reused=partial(current, "actor_sides"))
 def actor_sides(ctx: FigureContext) -> Figure:
     """The share of left-sided motions among training crops and generated samples of each
     one-sided synthetic action (:func:`actionkit.actor.probes.side_shares`)."""

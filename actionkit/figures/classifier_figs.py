@@ -15,9 +15,12 @@ the checkout's (:mod:`actionkit.figures.committed`), else runs the report throug
 
 from __future__ import annotations
 
+from functools import partial
+
 import numpy as np
 from matplotlib.figure import Figure
 
+from .committed import current
 from .registry import FigureContext, register
 from .style import TITLE_COLOR
 
@@ -122,12 +125,14 @@ def draw_learning_curve(report: dict) -> Figure:
     return fig
 
 
-@register("classifiers_confusion_cmu", title="Three action classifiers' test confusion on CMU")
+@register("classifiers_confusion_cmu", title="Three action classifiers' test confusion on CMU",
+          reused=partial(current, "classifiers"))
 def classifiers_confusion_cmu(ctx: FigureContext) -> Figure:
     return draw_confusion(report_of(ctx))
 
 
 @register("classifiers_learning_curve_cmu",
-          title="Three action classifiers on CMU: accuracy against training data")
+          title="Three action classifiers on CMU: accuracy against training data",
+          reused=partial(current, "classifiers"))
 def classifiers_learning_curve_cmu(ctx: FigureContext) -> Figure:
     return draw_learning_curve(report_of(ctx))

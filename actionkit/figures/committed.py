@@ -14,6 +14,7 @@ matches draws from them; any other, or ``--force``, recomputes and rewrites them
 from __future__ import annotations
 
 import dataclasses
+import functools
 from pathlib import Path
 
 import numpy as np
@@ -235,3 +236,31 @@ def committed_shown(preset: str = "default", folder=None) -> dict | None:
     if fingerprint != estimation_fingerprint(preset) or set(shown) != {"synthetic", "cmu"}:
         return None
     return shown
+
+
+# --- which figures draw from committed results (for the time-left estimate) ---------------
+
+
+@functools.cache
+def current(kind: str, dataset: str = "") -> bool:
+    """Whether the committed results of ``kind`` (``"predictor"``, ``"predictor_shown"``,
+    ``"actor"``, ``"actor_model"``, ``"actor_sides"``, ``"estimation"``,
+    ``"estimate_shown"``, ``"classifiers"``; per ``dataset`` where they have one) are
+    current, so their figures compute nothing. Memoised per process (a fingerprint hashes
+    the packages' sources): the figures' time-left estimate asks, nothing that draws."""
+    from ..actor import committed as A
+    from . import predict_figs, predict_shown
+
+    checks = {
+        "predictor": lambda: predict_figs.committed_records(dataset),
+        "predictor_shown": predict_shown.committed,
+        "actor": lambda: A.committed_results(dataset),
+        "actor_model": lambda: A.committed_model(dataset),
+        "actor_sides": A.committed_sides,
+        "estimation": committed_estimation,
+        "estimate_shown": committed_shown,
+        "classifiers": committed_report,
+    }
+    if kind not in checks:
+        raise ValueError(f"kind: expected one of {sorted(checks)}, got {kind!r}")
+    return checks[kind]() is not None

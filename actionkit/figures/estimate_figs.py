@@ -20,9 +20,12 @@ synthetic-only regressor are in ``figures/results/estimation_{dataset}.json``
 
 from __future__ import annotations
 
+from functools import partial
+
 import numpy as np
 from matplotlib.figure import Figure
 
+from .committed import current
 from .registry import FigureContext, register
 from .style import TITLE_COLOR
 
@@ -126,7 +129,7 @@ def shown(ctx: FigureContext) -> dict:
     return found
 
 
-@register("estimate_bodies", title=BODIES_TITLE)
+@register("estimate_bodies", title=BODIES_TITLE, reused=partial(current, "estimate_shown"))
 def estimate_bodies(ctx: FigureContext) -> Figure:
     from ..body.makehuman.build import load_body
 
@@ -159,7 +162,7 @@ def plot_joint_errors(ax, shown: dict, *, title: str = ""):
     return ax
 
 
-@register("estimate_joint_errors", title=JOINTS_TITLE)
+@register("estimate_joint_errors", title=JOINTS_TITLE, reused=partial(current, "estimate_shown"))
 def estimate_joint_errors(ctx: FigureContext) -> Figure:
     found = shown(ctx)
     fig = Figure(figsize=(12, 4.4), layout="constrained")
@@ -287,7 +290,7 @@ def draw_regressor_comparison(fig: Figure, found: dict) -> Figure:
     return fig
 
 
-@register("estimate_regressors", title=COMPARE_TITLE)
+@register("estimate_regressors", title=COMPARE_TITLE, reused=partial(current, "estimation"))
 def estimate_regressors(ctx: FigureContext) -> Figure:
     fig = Figure(figsize=(14, 4.2), layout="constrained")
     fig.suptitle(COMPARE_TITLE, x=0.01, ha="left", fontsize=12, color=TITLE_COLOR)

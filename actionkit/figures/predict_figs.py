@@ -17,11 +17,13 @@ the bodies and the read attention from ``results/predictor_shown.json``
 
 from __future__ import annotations
 
+from functools import partial
+
 import numpy as np
 from matplotlib.figure import Figure
 
 from . import predict_claims
-from .committed import copy_committed
+from .committed import copy_committed, current
 from .registry import FigureContext, register, register_bound
 from .style import TITLE_COLOR
 
@@ -231,7 +233,8 @@ def _register_tables():
     for table in TABLE_TITLES:
         for dataset in ("synthetic", "cmu"):
             register_bound(f"predictor_{table}_{dataset}", table_figure, table, dataset,
-                           namespace=globals(), title=f"{TABLE_TITLES[table]} ({dataset})")
+                           namespace=globals(), title=f"{TABLE_TITLES[table]} ({dataset})",
+                           reused=partial(current, "predictor", dataset))  # fmt: skip
 
 
 _register_tables()
@@ -283,7 +286,8 @@ def curves_figure(ctx: FigureContext, dataset: str) -> Figure:
 def _register_curves():
     for dataset in ("synthetic", "cmu"):
         register_bound(f"predictor_curves_{dataset}", curves_figure, dataset, namespace=globals(),
-                       title=f"Learning curves of the predictor ({dataset})")
+                       title=f"Learning curves of the predictor ({dataset})",
+                       reused=partial(current, "predictor", dataset))  # fmt: skip
 
 
 _register_curves()
@@ -292,7 +296,8 @@ _register_curves()
 # --- Figure 4 and the read attention -----------------------------------------------------
 
 
-@register("predictor_bodies", title="Predicted bodies: truth, the PHD-style baseline, ours")
+@register("predictor_bodies", title="Predicted bodies: truth, the PHD-style baseline, ours",
+          reused=partial(current, "predictor_shown"))
 def predictor_bodies(ctx: FigureContext) -> Figure:
     from ..body.makehuman.build import load_body
     from ..body.smpl import smpl_forward
@@ -343,7 +348,8 @@ def predictor_bodies(ctx: FigureContext) -> Figure:
     return fig
 
 
-@register("predictor_attention", title="Where the full model reads: weights over memory items")
+@register("predictor_attention", title="Where the full model reads: weights over memory items",
+          reused=partial(current, "predictor_shown"))
 def predictor_attention(ctx: FigureContext) -> Figure:
     from ..body.makehuman.build import load_body
     from ..body.skeleton import SMPL_PARENTS

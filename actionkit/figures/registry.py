@@ -71,6 +71,9 @@ class FigureSpec:
     filename: str
     title: str
     dpi: int = DEFAULT_DPI
+    # () -> bool: True when the figure's expensive results are committed and current, so
+    # it draws from figures/results and computes nothing (the time-left estimate uses it)
+    reused: Callable[[], bool] | None = None
 
     @property
     def function_name(self) -> str:
@@ -81,9 +84,12 @@ class FigureSpec:
 _REGISTRY: dict[str, FigureSpec] = {}  # insertion order is registration order
 
 
-def register(id: str, *, seed: int = 0, title: str = "", dpi: int = DEFAULT_DPI):
+def register(id: str, *, seed: int = 0, title: str = "", dpi: int = DEFAULT_DPI,
+             reused: Callable[[], bool] | None = None):  # fmt: skip
     """Decorator: register ``fn(ctx) -> Figure | image`` as figure ``id`` (drawn to ``id.png``).
 
+    ``reused()``, when given, says whether the figure's expensive results are committed
+    and current (it then computes nothing: the time left counts its drawing only).
     Ids are lower_snake_case and unique; registering a second function under
     a taken id raises ``ValueError``. Re-registering the *same* function
     (``importlib.reload`` of its module in a notebook) replaces the entry.
@@ -93,7 +99,8 @@ def register(id: str, *, seed: int = 0, title: str = "", dpi: int = DEFAULT_DPI)
 
     def decorator(fn):
         spec = FigureSpec(
-            id=id, func=fn, seed=int(seed), filename=f"{id}.png", title=title, dpi=int(dpi)
+            id=id, func=fn, seed=int(seed), filename=f"{id}.png", title=title, dpi=int(dpi),
+            reused=reused,
         )
         old = _REGISTRY.get(id)
         if old is not None and old.function_name != spec.function_name:

@@ -256,7 +256,8 @@ def _interrupts_held():
 
 
 def _estimate(entry: dict | None, cache, force: bool, charged: set | None = None,
-              produced: frozenset | set = frozenset()) -> float | None:  # fmt: skip
+              produced: frozenset | set = frozenset(),
+              reused: bool = False) -> float | None:  # fmt: skip
     """Seconds a figure should take now, from its last entry; ``None`` when unknown.
 
     A missing cache entry adds its compute time. With ``charged`` (the entries already
@@ -264,10 +265,11 @@ def _estimate(entry: dict | None, cache, force: bool, charged: set | None = None
     first figure computes it, the others read it. A missing entry whose name is in
     ``produced`` (results this run has computed or read already) adds nothing: the run has
     its current version, and the key the manifest recorded is an older code's, which
-    nobody will ask for again."""
+    nobody will ask for again. A ``reused`` figure (its results committed and current)
+    computes nothing: its drawing time alone."""
     seconds = _draw_estimate(entry)
-    if seconds is None:
-        return None
+    if seconds is None or (reused and not force):
+        return seconds
     for used in entry.get("cache", []) or []:
         if not isinstance(used, dict):
             return None
@@ -281,6 +283,17 @@ def _estimate(entry: dict | None, cache, force: bool, charged: set | None = None
             if charged is not None:
                 charged.add(name_key)
     return seconds
+
+
+def _reuses(spec) -> bool:
+    """Whether ``spec`` draws from committed, current results (its ``reused`` hook); a hook
+    that fails counts as no (the estimate then includes the computing)."""
+    if spec.reused is None:
+        return False
+    try:
+        return bool(spec.reused())
+    except Exception:  # noqa: BLE001 - an estimate must not stop the run
+        return False
 
 
 def _draw_estimate(entry: dict | None) -> float | None:
@@ -438,14 +451,17 @@ def make_figures(
     remove_stale_temporaries(out_dir)  # left by a run that was killed mid-write
     cache = Cache(cache_dir, force=force)
     old = _matching_entries(out_dir)
-    estimates = {s.id: _estimate(old.get(s.id), cache, force) for s in specs}
+    reused = {s.id: _reuses(s) for s in specs}
+    estimates = {s.id: _estimate(old.get(s.id), cache, force, reused=reused[s.id])
+                 for s in specs}  # fmt: skip
     # cheapest first, so a first run shows most figures early; never-timed ones last
     order = sorted(range(len(specs)), key=lambda i: (estimates[specs[i].id] is None,
                                                      estimates[specs[i].id] or 0.0, i))  # fmt: skip
     specs = [specs[i] for i in order]
     # the time left: in drawing order, a result several figures share is computed once
     charged: set = set()
-    estimates = {s.id: _estimate(old.get(s.id), cache, force, charged) for s in specs}
+    estimates = {s.id: _estimate(old.get(s.id), cache, force, charged, reused=reused[s.id])
+                 for s in specs}  # fmt: skip
 
     versions = library_versions()  # per entry: an --only run may mix old and new entries
     entries: dict[str, dict] = {}
@@ -479,7 +495,8 @@ def make_figures(
                 if spec.id in entries:
                     produced.update(str(e["name"]) for e in entries[spec.id]["cache"])
                 charged: set = set()
-                rest = {s.id: _estimate(old.get(s.id), cache, force, charged, produced)
+                rest = {s.id: _estimate(old.get(s.id), cache, force, charged, produced,
+                                        reused[s.id])
                         for s in specs[i + 1 :]}  # fmt: skip
                 drawn = entries[spec.id]["draw_time_s"] if spec.id in entries else None
                 bar.done(time.perf_counter() - start, drawn, rest)
