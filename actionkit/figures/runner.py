@@ -451,7 +451,8 @@ def make_figures(
     remove_stale_temporaries(out_dir)  # left by a run that was killed mid-write
     cache = Cache(cache_dir, force=force)
     old = _matching_entries(out_dir)
-    reused = {s.id: _reuses(s) for s in specs}
+    # --force recomputes everything: the committed files are not read, so not checked
+    reused = {s.id: not force and _reuses(s) for s in specs}
     estimates = {s.id: _estimate(old.get(s.id), cache, force, reused=reused[s.id])
                  for s in specs}  # fmt: skip
     # cheapest first, so a first run shows most figures early; never-timed ones last
