@@ -27,6 +27,7 @@ from __future__ import annotations
 import ast
 import dataclasses
 import datetime
+import functools
 import hashlib
 import importlib
 import inspect
@@ -127,13 +128,84 @@ def _strip_docstrings(tree: ast.AST) -> ast.AST:
     return tree
 
 
+# A module may name the definitions that only read or write its files (their readers and
+# writers, format errors, header checks) in a top-level ``FILE_IO = ("load_bank",
+# "MemoryBank.save", ...)``, or be file I/O through and through (``FILE_IO = "module"``).
+# Those are left out of its digest: hardening a reader does not make every result it never
+# computed stale. tests/test_io_roundtrips.py checks that each one's round trip is exact.
+FILE_IO_NAME = "FILE_IO"
+FILE_IO_MODULE = "module"  # the value that leaves a whole module out
+FILE_IO_DIGEST = "file-io"  # the digest of such a module (callers skip it)
+
+
+def _file_io(tree: ast.Module, where: str):
+    """``(names, node)`` of a module's ``FILE_IO`` declaration (``(None, None)`` if none)."""
+    for node in tree.body:
+        if isinstance(node, ast.Assign) and len(node.targets) == 1:
+            target = node.targets[0]
+        elif isinstance(node, ast.AnnAssign):
+            target = node.target
+        else:
+            continue
+        if isinstance(target, ast.Name) and target.id == FILE_IO_NAME:
+            try:
+                value = ast.literal_eval(node.value)
+            except (ValueError, TypeError, SyntaxError, MemoryError, RecursionError):
+                value = None
+            if value == FILE_IO_MODULE:
+                return value, node
+            if not (isinstance(value, tuple | list)
+                    and all(isinstance(v, str) and v for v in value)):  # fmt: skip
+                raise ValueError(f"{where}: {FILE_IO_NAME}: expected {FILE_IO_MODULE!r} or a "
+                                 f"tuple of definition names, got {ast.unparse(node.value)}")
+            return tuple(value), node
+    return None, None
+
+
+def _without_file_io(tree: ast.Module, where: str) -> ast.Module | None:
+    """``tree`` without its ``FILE_IO`` declaration and the definitions it names (top-level
+    functions and classes, or ``Class.method``); ``None`` for a file-I/O module. A name
+    that is not defined there raises, so a typo cannot leave code in the digest unnoticed."""
+    names, decl = _file_io(tree, where)
+    if names is None:
+        return tree
+    if names == FILE_IO_MODULE:
+        return None
+    defs = (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)
+    top = {n.name: n for n in tree.body if isinstance(n, defs)}
+    drop = set()
+    for name in names:
+        owner, _, method = name.partition(".")
+        node = top.get(owner)
+        if node is not None and method:
+            node = next((m for m in node.body if isinstance(m, defs) and m.name == method), None)
+        if node is None:
+            raise ValueError(f"{where}: {FILE_IO_NAME}: {name!r} is not a top-level function, "
+                             f"class or method there")  # fmt: skip
+        drop.add(id(node))
+    drop.add(id(decl))
+    for node in [tree, *top.values()]:
+        node.body = [n for n in node.body if id(n) not in drop] or [ast.Pass()]
+    return tree
+
+
 def source_digest(source: str, where: str = "source") -> str:
     """sha256 of ``source``'s syntax tree without docstrings (comments and layout are not
-    in the tree either). A ``SyntaxError`` names ``where``."""
+    in the tree either) and without the definitions its ``FILE_IO`` names;
+    :data:`FILE_IO_DIGEST` for a module that is file I/O as a whole. A ``SyntaxError``
+    names ``where``."""
     try:
-        tree = ast.parse(source)
+        return _tree_digest(source, where)
     except SyntaxError as e:
         raise ValueError(f"{where}: not Python source ({e.msg}, line {e.lineno})") from None
+
+
+@functools.lru_cache(maxsize=1024)
+def _tree_digest(source: str, where: str) -> str:
+    # memoised: a figures run fingerprints the same few hundred modules again and again
+    tree = _without_file_io(ast.parse(source), where)
+    if tree is None:
+        return FILE_IO_DIGEST
     dump = ast.dump(_strip_docstrings(tree), annotate_fields=True, include_attributes=False)
     return hashlib.sha256(dump.encode()).hexdigest()
 
@@ -151,11 +223,15 @@ def code_version(modules: Iterable = (), compute: Callable | None = None) -> str
     h = hashlib.sha256(f"actionkit {__version__}\n".encode())
     by_name = {m.__name__: m for m in map(_resolve_module, modules)}
     for name, mod in sorted(by_name.items()):  # order-free: code=(a, b) == code=(b, a)
-        h.update(f"module {name}\n".encode())
         path = getattr(mod, "__file__", None)
         if path and os.path.exists(path):
-            h.update(source_digest(Path(path).read_text(encoding="utf-8"), path).encode())
+            digest = source_digest(Path(path).read_text(encoding="utf-8"), path)
+            if digest == FILE_IO_DIGEST:  # a module of readers and writers only
+                continue
+            h.update(f"module {name}\n".encode())
+            h.update(digest.encode())
         elif compute is not None:
+            h.update(f"module {name}\n".encode())
             try:
                 h.update(inspect.getsource(compute).encode())
             except (OSError, TypeError):  # defined at an interactive prompt

@@ -7,6 +7,12 @@ docstring or a comment, or reformatting, leaves it unchanged, and changing a con
 expression or a default does not. A committed result whose recorded fingerprint equals
 the one computed from the checkout is current; any other is stale.
 
+A module's readers and writers of its own files are not part of that code: each module
+names them in ``FILE_IO`` (see :func:`~actionkit.cache.source_digest`), and a module of
+nothing else says ``FILE_IO = "module"``. Their round trips are checked exact by
+``tests/test_io_roundtrips.py``, so the numbers cannot depend on them, and a reader can be
+hardened without making every committed result stale.
+
 The cache (:mod:`actionkit.cache`) keys its entries on the same trees
 (:func:`~actionkit.cache.source_digest`).
 """
@@ -19,7 +25,7 @@ import os
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 
-from .cache import _dumps, _resolve_module, canonical_config, source_digest
+from .cache import FILE_IO_DIGEST, _dumps, _resolve_module, canonical_config, source_digest
 
 _DIGITS = 16
 
@@ -49,8 +55,9 @@ def code_digest(modules: Iterable) -> str:
         spec = importlib.util.find_spec(name)
         if spec is None or not spec.origin or not os.path.isfile(spec.origin):
             raise ValueError(f"modules: {name!r} has no source file")
-        text = Path(spec.origin).read_text(encoding="utf-8")
-        h.update(f"{name} {source_digest(text, spec.origin)}\n".encode())
+        digest = source_digest(Path(spec.origin).read_text(encoding="utf-8"), spec.origin)
+        if digest != FILE_IO_DIGEST:  # a module of readers and writers only: left out
+            h.update(f"{name} {digest}\n".encode())
     return h.hexdigest()
 
 

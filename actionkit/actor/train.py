@@ -40,7 +40,6 @@ from __future__ import annotations
 import dataclasses
 import functools
 from collections.abc import Mapping
-from pathlib import Path
 from typing import NamedTuple
 
 import jax
@@ -572,36 +571,5 @@ def generate(model: M.Actor, labels, lengths, key, *, frames: int | None = None,
     return np.concatenate(out) if out else np.zeros((0, frames, 25, 6), np.float32)
 
 
-# --- files ---------------------------------------------------------------------------------
-
-
-def _build(config: dict) -> M.Actor:
-    return M.Actor(M.ActorConfig(**config), rngs=nnx.Rngs(0))
-
-
-def actor_to_arrays(model: M.Actor, info: Mapping | None = None) -> dict:
-    from ..nnx_files import module_to_arrays
-
-    return module_to_arrays(model, format=FORMAT, config=dataclasses.asdict(model.config),
-                            info=info)  # fmt: skip
-
-
-def actor_from_arrays(arrays: Mapping, where: str = "actor") -> M.Actor:
-    from ..nnx_files import module_from_arrays
-
-    return module_from_arrays(arrays, format=FORMAT, build=_build, where=where)[0]
-
-
-def save_actor(model: M.Actor, path, info: Mapping | None = None) -> Path:
-    """Write ``model`` as ``.npz`` (arrays + a JSON header), atomically."""
-    from ..nnx_files import save_module
-
-    return save_module(path, model, format=FORMAT, config=dataclasses.asdict(model.config),
-                       info=info)  # fmt: skip
-
-
-def load_actor(path) -> M.Actor:
-    """Read a file of :func:`save_actor` (no pickle; every array checked)."""
-    from ..nnx_files import load_module
-
-    return load_module(path, format=FORMAT, build=_build)[0]
+# the files, in their own module (out of every fingerprint), under their old names too
+from .files import actor_from_arrays, actor_to_arrays, load_actor, save_actor  # noqa: E402, F401

@@ -67,6 +67,10 @@ POSE_SIZE = 72  # SMPL's 24 joints x 3 axis-angle values
 ROOT_SIZE = 3  # the root (global orientation), left out of the prior
 BODY_SIZE = POSE_SIZE - ROOT_SIZE  # 69 body-pose values
 FORMAT = "actionkit-pose-prior-v1"
+# readers and writers of this module's files: out of every fingerprint (actionkit.cache)
+FILE_IO = ("PriorFormatError", "PriorConfig.from_json", "FitInfo.from_json",
+           "PosePrior.to_arrays", "PosePrior.from_arrays", "PosePrior.save", "_checked",
+           "load_prior")
 PRIOR_SEED = 0  # the key of the cached priors' subsampling and initialisation
 _LOG_2PI = math.log(2.0 * math.pi)
 

@@ -49,7 +49,6 @@ import dataclasses
 import functools
 import math
 from collections.abc import Mapping, Sequence
-from pathlib import Path
 from typing import NamedTuple
 
 import jax
@@ -57,7 +56,6 @@ import jax.numpy as jnp
 import numpy as np
 from flax import nnx
 
-from .._io import save_npz_with_header
 from ..body.rotations import (
     axis_angle_to_matrix,
     matrix_to_axis_angle,
@@ -65,13 +63,14 @@ from ..body.rotations import (
     rotation_6d_to_matrix,
 )
 from ..body.skeleton import NUM_JOINTS
-from ..nnx_files import merge_checked, state_arrays
 
 NUM_BETAS = 10
 POSE_6D = 6 * NUM_JOINTS  # 144
 THETA_SIZE = POSE_6D + NUM_BETAS + 3  # 157: θ (6D), β, Π
 INPUT_SIZE = 3 * NUM_JOINTS + 3  # per frame: 48 normalised (x, y), 24 visibilities, 3 crop
 FORMAT = "actionkit-pose-regressor-v1"
+# readers and writers of this module's files: out of every fingerprint (actionkit.cache)
+FILE_IO = ("RegressorConfig.from_json",)  # the files themselves: regressor_files.py
 MIN_BUCKET = 32  # the shortest padded length estimate() compiles for
 
 
@@ -501,77 +500,6 @@ def mean_estimate(regressor: Regressor, num_frames: int, clip=None) -> Estimate:
     return Estimate(*(np.asarray(a, np.float32) for a in (pose, betas, camera)))
 
 
-# --- files -----------------------------------------------------------------------------------
-
-
-class RegressorFormatError(ValueError):
-    """A file or cache entry is not a regressor, or has a missing key or a wrong shape."""
-
-
-def regressor_to_arrays(regressor: Regressor, info: Mapping | None = None) -> dict:
-    """A flat dict of arrays (``"state/encoder/layers/0/kernel"``, ...) plus a JSON-able
-    ``"header"`` (format, config, ``info``): what :func:`save_regressor` writes and the
-    cache stores."""
-    out = {"header": {"format": FORMAT, "config": regressor.config.to_json(),
-                      "info": dict(info or {})}}  # fmt: skip
-    out.update(state_arrays(regressor))
-    return out
-
-
-def regressor_from_arrays(arrays: Mapping, where: str = "regressor") -> Regressor:
-    """The inverse of :func:`regressor_to_arrays`.
-
-    The header must name this format and a valid config; the arrays must be exactly
-    the ones a :class:`Regressor` of that config holds (no key missing, none extra),
-    each float with its shape and finite. Anything else raises
-    :class:`RegressorFormatError` naming ``where`` and the key.
-    """
-    header = arrays.get("header")
-    if not isinstance(header, Mapping) or header.get("format") != FORMAT:
-        raise RegressorFormatError(f"{where}: not a pose regressor (no {FORMAT!r} header)")
-    try:
-        config = RegressorConfig.from_json(header["config"])
-    except (KeyError, TypeError, ValueError) as err:
-        raise RegressorFormatError(f"{where}: header config: malformed ({err})") from None
-    # the layout from abstract shapes: nothing is initialised
-    shapes = nnx.eval_shape(lambda: Regressor(config, rngs=nnx.Rngs(0)))
-    graphdef, abstract = nnx.split(shapes)
-
-    def check(key, a, want):
-        if a.shape != tuple(want.shape):
-            raise RegressorFormatError(f"{where}: {key}: expected shape {list(want.shape)}, "
-                                       f"got {list(a.shape)}")  # fmt: skip
-        if a.dtype.kind != "f":
-            raise RegressorFormatError(f"{where}: {key}: expected floats, got {a.dtype}")
-        if not np.isfinite(a).all():
-            raise RegressorFormatError(f"{where}: {key}: expected finite values")
-
-    return merge_checked(graphdef, abstract, arrays, check, where=where,
-                         error=RegressorFormatError)  # fmt: skip
-
-
-def save_regressor(regressor: Regressor, path, info: Mapping | None = None) -> Path:
-    """Write ``regressor`` as ``.npz`` (its arrays + the JSON header as bytes), atomically."""
-    return save_npz_with_header(path, regressor_to_arrays(regressor, info))
-
-
-def load_regressor(path) -> Regressor:
-    """Read a file of :func:`save_regressor` (checked, no pickle; see
-    :func:`regressor_from_arrays`); :class:`RegressorFormatError` otherwise."""
-    from .._io import load_npz_with_header
-
-    arrays = load_npz_with_header(path, error=RegressorFormatError, what="pose regressor")
-    return regressor_from_arrays(arrays, where=str(path))
-
-
-def regressor_info(path) -> dict:
-    """The ``info`` a file of :func:`save_regressor` was written with (no arrays read)."""
-    from .._io import load_npz_header
-
-    header = load_npz_header(path, error=RegressorFormatError, what="pose regressor")
-    return dict(header.get("info", {}))
-
-
 # --- evaluation ------------------------------------------------------------------------------
 
 
@@ -650,3 +578,14 @@ def evaluate(regressor: Regressor, clips: Sequence, *, model=None, estimates=Non
         "frames": int(np.isfinite(errors).sum()),
         "per_clip": per_clip,
     }
+
+
+# the files, in their own module (out of every fingerprint), under their old names too
+from .regressor_files import (  # noqa: E402, F401 - after the classes they use
+    RegressorFormatError,
+    load_regressor,
+    regressor_from_arrays,
+    regressor_info,
+    regressor_to_arrays,
+    save_regressor,
+)

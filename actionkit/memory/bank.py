@@ -31,6 +31,9 @@ from .dynamics import POSE_SIZE, ItemSpec, cut_items
 
 KINDS = ("short", "long")
 FORMAT = "actionkit-memory-bank-v1"
+# readers and writers of this module's files: out of every fingerprint (actionkit.cache)
+FILE_IO = ("BankFormatError", "BankConfig.from_json", "MemoryBank.to_arrays",
+           "MemoryBank.from_arrays", "MemoryBank.save", "_checked", "load_bank")
 
 
 class BankFormatError(ValueError):

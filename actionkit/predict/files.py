@@ -15,6 +15,8 @@ from ..nnx_files import merge_checked, state_arrays
 from . import model as M
 
 FORMAT = "actionkit-predictor-v1"
+# readers and writers of this module's files: out of every fingerprint (actionkit.cache)
+FILE_IO = "module"
 
 
 def config_to_json(config: M.PredictorConfig) -> dict:

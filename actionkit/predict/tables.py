@@ -39,6 +39,9 @@ import numpy as np
 from ..metrics import TABLE_FRAMES
 
 SCHEMA = "actionkit-predictor-results-v1"
+# readers and writers of this module's files: out of every fingerprint (actionkit.cache)
+FILE_IO = ("_is_int", "_is_value", "check_record", "_json_value", "write_results",
+           "load_results")
 DATASETS = ("synthetic", "cmu")
 PREDICTOR_METRICS = ("pa_mpjpe", "pck")
 # ACTOR's chapter writes its records in the same schema (its horizon: the frames scored)
