@@ -49,6 +49,11 @@ def test_fresh_records_match_the_code_that_computes_them(dataset):
             f"{table}_{dataset}.json was computed by other code, config or data than main's: "
             f"recompute it (python3 tasks.py figures --only predictor_table1_{dataset} ...)"
         )
+        # the stopping rule it states is the config's, the cap included
+        from actionkit.figures.predict_figs import PRESET, _stopping
+        from actionkit.predict.train import TRAIN_PRESETS
+
+        assert meta.get("stopping") == _stopping(TRAIN_PRESETS[PRESET]), table
 
 
 def test_editing_a_loss_constant_makes_the_records_stale(tmp_path):

@@ -40,6 +40,16 @@ TABLE_TITLES = {
 _RECORDS: dict = {}
 
 
+def _stopping(tc) -> str:
+    """The stopping rule of a predictor :class:`~actionkit.predict.train.TrainConfig`, in words."""
+    if not tc.early_stop:
+        return f"fixed {tc.max_epochs:g} stage-2 epochs, the last parameters kept"
+    return (f"stage 2 stops when {tc.patience} epochs after the rate drop (epoch "
+            f"{tc.drop_epoch:g}) have not lowered the best validation theta-only PA-MPJPE by "
+            f"{100 * tc.min_improvement:g} %; cap {tc.max_epochs:g} epochs; the best epoch's "
+            f"parameters are kept")  # fmt: skip
+
+
 def method_labels() -> dict[str, str]:
     from ..predict import experiments as E
 
@@ -108,6 +118,7 @@ def dataset_records(ctx: FigureContext, dataset: str) -> dict:
     from ..predict import experiments as E
     from ..predict import results as R
     from ..predict import tables
+    from ..predict import train as T
 
     jax.clear_caches()  # see results.table_records
     records = R.table_records(dataset, PRESET, cache=ctx.cache, progress=True)
@@ -122,9 +133,7 @@ def dataset_records(ctx: FigureContext, dataset: str) -> dict:
         "seeds_per_method": {m: list(E.seeds_of(m)) for m in E.VARIANTS},
         "recogniser_test_accuracy": acc,
         "ci": "mean over seeds ± Student t 95 % half-width, t(0.975, n-1) sd / sqrt(n)",
-        "stopping": "stage 2 stops when 5 epochs after the rate drop (epoch 12) have not "
-        "lowered the best validation theta-only PA-MPJPE by 0.5 %; cap 90 epochs; the best "
-        "epoch's parameters are kept",
+        "stopping": _stopping(T.TRAIN_PRESETS[PRESET]),
         "runs": {
             f"{r['method']}/seed{r['seed']}": {
                 "steps": r["steps"], "converged": r["converged"], "best_epoch": r["best_epoch"]
