@@ -15,7 +15,7 @@ import pytest
 from flax import nnx
 
 import actionkit
-from actionkit.cache import FILE_IO_NAME
+from actionkit.cache import _file_io
 
 PACKAGE = Path(actionkit.__file__).parent
 
@@ -23,10 +23,8 @@ PACKAGE = Path(actionkit.__file__).parent
 def _declaring_modules() -> set[str]:
     out = set()
     for path in PACKAGE.rglob("*.py"):
-        tree = ast.parse(path.read_text(encoding="utf-8"))
-        names = {getattr(t, "id", None) for n in tree.body if isinstance(n, ast.Assign)
-                 for t in n.targets}  # fmt: skip
-        if FILE_IO_NAME in names:
+        # the declaration as the fingerprints read it
+        if _file_io(ast.parse(path.read_text(encoding="utf-8")), str(path))[0] is not None:
             rel = path.relative_to(PACKAGE.parent).with_suffix("")
             out.add(".".join(p for p in rel.parts if p != "__init__"))
     return out
