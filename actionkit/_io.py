@@ -136,14 +136,31 @@ def save_npz_with_header(path, arrays: dict) -> Path:
     return path
 
 
+FLOAT32_MAX = float(np.finfo(np.float32).max)
+
+
+def as_float32(a, where: str, error: type[ValueError] = ValueError) -> np.ndarray:
+    """``a`` (a float array read from a file) as float32, or ``error`` naming ``where``: its
+    values finite and within float32's range, so a float64 file's 1e300 is refused, not
+    turned into inf by the cast."""
+    a = np.asarray(a)
+    if a.dtype.kind != "f":
+        raise error(f"{where}: expected floats, got dtype {a.dtype}")
+    if not np.isfinite(a).all():
+        raise error(f"{where}: expected finite values, got NaN or inf")
+    if a.dtype.itemsize > 4 and a.size and float(np.abs(a).max()) > FLOAT32_MAX:
+        raise error(f"{where}: expected values within float32's range (|x| <= {FLOAT32_MAX:.3g}), "
+                    f"got {float(np.abs(a).max()):.3g}")  # fmt: skip
+    return a.astype(np.float32)
+
+
 MAX_HEADER_BYTES = 2**20  # a header is a config and some info: a megabyte is generous
 
 
 def _header_json(npz, path, error, what: str):
-    """The parsed ``header_json`` of an open :class:`~actionkit.safe_npz.NpzReader`."""
-    import json
-
-    import numpy as np
+    """The parsed ``header_json`` of an open :class:`~actionkit.safe_npz.NpzReader`: UTF-8,
+    strict JSON (no NaN, no 5,000-digit number, nested at most 32 deep), an object."""
+    from .schema import parse_json
 
     if "header_json" not in npz:
         raise error(f"{path}: header_json: missing; not a {what}")
@@ -151,25 +168,39 @@ def _header_json(npz, path, error, what: str):
     if head.dtype != np.uint8 or head.ndim != 1 or head.shape[0] > MAX_HEADER_BYTES:
         raise error(f"{path}: header_json: expected uint8 bytes [N], N <= {MAX_HEADER_BYTES}, "
                     f"got {head.dtype} {list(head.shape)}")  # fmt: skip
-    try:
-        return json.loads(npz.read("header_json").tobytes().decode("utf-8"))
-    except (UnicodeDecodeError, ValueError, RecursionError) as err:
-        raise error(f"{path}: header_json: not JSON ({str(err)[:100]})") from None
+    header = parse_json(npz.read("header_json").tobytes(), where=f"{path}: header_json",
+                        error=error)  # fmt: skip
+    if not isinstance(header, dict):
+        raise error(f"{path}: header_json: expected a JSON object, got {type(header).__name__}")
+    return header
 
 
-def load_npz_with_header(path, *, error: type[Exception], what: str) -> dict:
+def load_npz_with_header(path, *, error: type[Exception], what: str, keys=None) -> dict:
     """Read a file of :func:`save_npz_with_header`: its arrays plus ``"header"``, the parsed
     JSON. No pickle; every member's ``.npy`` header is checked before its bytes are read.
 
     ``error`` is the reader's format error, ``what`` names the kind of file in its messages
-    ("not a pose prior"). A missing file raises :class:`FileNotFoundError`.
+    ("not a pose prior"). ``keys`` names the arrays the format holds: a collection, or a
+    function of the parsed header (which checks it, and so runs before any array is read).
+    A member outside them is refused by name, and never inflated; a missing one is refused
+    too. ``None`` reads every member. A missing file raises :class:`FileNotFoundError`.
     """
     from .safe_npz import NpzReader
 
     path = Path(path)
     with NpzReader(path, error=error) as npz:
         header = _header_json(npz, path, error, what)
-        arrays = npz.read_all([k for k in npz.keys if k != "header_json"])
+        present = [k for k in npz.keys if k != "header_json"]
+        if keys is not None:
+            wanted = set(keys(header) if callable(keys) else keys)
+            extra = sorted(set(present) - wanted)
+            if extra:
+                raise error(f"{path}: unexpected keys {extra[:5]}: not arrays of a {what} "
+                            f"({len(extra)} such members, none read)")  # fmt: skip
+            missing = sorted(wanted - set(present))
+            if missing:
+                raise error(f"{path}: {missing[0]}: missing ({len(missing)} arrays missing)")
+        arrays = npz.read_all(present)
     arrays["header"] = header
     return arrays
 
@@ -194,19 +225,36 @@ def write_json(path, doc) -> Path:
     return path
 
 
-def read_json_document(path, schema: str) -> dict:
-    """The JSON object in ``path`` whose ``"schema"`` is ``schema``; a ValueError names the
-    file and what is wrong (not JSON, not an object, another schema)."""
-    import json
+MAX_JSON_BYTES = 64 * 2**20  # the largest JSON file the kit reads: its records are ~1 MB
+
+
+def read_json_file(path, *, error: type[ValueError] = ValueError,
+                   max_bytes: int = MAX_JSON_BYTES):  # fmt: skip
+    """The JSON value in the regular file ``path``, read strictly (UTF-8, no NaN, numbers of
+    at most 40 characters, nested at most 32 deep; see :func:`actionkit.schema.parse_json`),
+    or ``error`` naming the file. A FIFO or a device is refused before it is read; a
+    missing file raises :class:`FileNotFoundError`."""
+    from .safe_npz import open_regular
+    from .schema import parse_json
 
     path = Path(path)
-    try:
-        doc = json.loads(path.read_text(encoding="utf-8"))
-    except json.JSONDecodeError as err:
-        raise ValueError(f"{path}: not valid JSON ({err})") from None
+    with open_regular(path, error) as fh:
+        size = os.fstat(fh.fileno()).st_size
+        if size > max_bytes:
+            raise error(f"{path}: {size} bytes, over the limit of {max_bytes} for a JSON file")
+        data = fh.read(max_bytes + 1)
+    return parse_json(data, where=str(path), error=error)
+
+
+def read_json_document(path, schema: str, *, error: type[ValueError] = ValueError) -> dict:
+    """The JSON object in ``path`` whose ``"schema"`` is ``schema``; ``error`` (a ValueError)
+    names the file and what is wrong (not a regular file, not UTF-8 or JSON, not an object,
+    another schema)."""
+    path = Path(path)
+    doc = read_json_file(path, error=error)
     if not isinstance(doc, dict) or doc.get("schema") != schema:
         got = doc.get("schema") if isinstance(doc, dict) else type(doc).__name__
-        raise ValueError(f"{path}: schema: expected {schema!r}, got {got!r}")
+        raise error(f"{path}: schema: expected {schema!r}, got {str(got)[:80]!r}")
     return doc
 
 

@@ -395,7 +395,6 @@ class Cache:
         value = compute()
         seconds = time.perf_counter() - start
         self.events.append({"name": name, "key": key, "hit": False, "compute_s": round(seconds, 3)})
-        self._store(path, value)
         sidecar = {
             "name": name,
             "config": cfg,
@@ -407,9 +406,15 @@ class Cache:
             "compute_seconds": round(seconds, 3),
             "created": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
         }
-        with atomic_open(path.with_suffix(".json"), "w") as fh:
-            json.dump(sidecar, fh, indent=2, sort_keys=True)
-            fh.write("\n")
+        try:
+            self._store(path, value)
+            with atomic_open(path.with_suffix(".json"), "w") as fh:
+                json.dump(sidecar, fh, indent=2, sort_keys=True)
+                fh.write("\n")
+        except OSError as err:  # a directory or a device where the entry goes, a full disk
+            warnings.warn(f"cache entry {path} could not be written ({type(err).__name__}: "
+                          f"{str(err)[:200]}); the result is used but not stored",
+                          CacheWarning, 2)  # fmt: skip
         return value
 
     def has(self, name: str, key: str) -> bool:
@@ -418,12 +423,14 @@ class Cache:
 
     def compute_seconds(self, name: str, key: str) -> float | None:
         """How long the stored entry took to compute, from its sidecar (``None`` if unknown)."""
+        from .safe_npz import open_regular
+
         try:
-            with open(self.path(name, key).with_suffix(".json"), "rb") as fh:
+            with open_regular(self.path(name, key).with_suffix(".json")) as fh:
                 meta = json.loads(fh.read(1 << 20))
             seconds = meta.get("compute_seconds")
             return float(seconds) if isinstance(seconds, int | float) else None
-        except (OSError, ValueError, AttributeError):
+        except (OSError, ValueError, AttributeError, RecursionError):
             return None
 
     def _store(self, path: Path, value) -> None:
@@ -447,9 +454,9 @@ class Cache:
         Whatever is wrong with an entry (truncated, corrupted, edited, an old
         format, a bug in its writer), the result is a recompute and a warning.
         """
-        if not path.exists():
+        if not os.path.lexists(path):
             return False, None
-        try:
+        try:  # NpzReader refuses a directory, a FIFO or a device in the entry's place
             from .safe_npz import NpzReader
 
             with NpzReader(path) as npz:

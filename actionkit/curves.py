@@ -72,15 +72,28 @@ def write_curves(path, runs: Iterable[Mapping], meta: Mapping, fields: Mapping) 
     return write_json(path, doc)
 
 
+def _document_spec():
+    """The layout of a curves file (:mod:`actionkit.schema`)."""
+    from . import schema as S
+
+    run = S.Obj({"method": S.Str(200), "seed": S.Int(0, 2**32 - 1),
+                 "curves": S.Dict(S.List(S.Opt(S.Num()), max_len=MOST_POINTS), max_len=100)},
+                optional={"steps": S.List(S.Int(0, 10**9), max_len=10_000),
+                          "converged": S.Opt(S.Bool()),
+                          "best_epoch": S.Opt(S.Int(0, 10**9))})  # fmt: skip
+    return S.Obj({"schema": S.Str(choices=(SCHEMA,)), "meta": S.Dict(S.Json()),
+                  "fields": S.Dict(S.Str(), max_len=100),
+                  "runs": S.List(run, max_len=10_000)})  # fmt: skip
+
+
 def load_curves(path) -> dict:
     """The document :func:`write_curves` wrote, checked; curves as float arrays (NaN for
     null). A ValueError names the file and what is wrong."""
     from ._io import read_json_document
+    from .schema import check
 
     path = Path(path)
-    doc = read_json_document(path, SCHEMA)
-    if not isinstance(doc.get("runs"), list):
-        raise ValueError(f"{path}: runs: expected a list")
+    doc = check(read_json_document(path, SCHEMA), _document_spec(), where=str(path))
     runs = []
     for k, run in enumerate(doc["runs"]):
         run = _check_run(run, f"{path}: runs[{k}]")

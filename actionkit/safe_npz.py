@@ -15,7 +15,11 @@ keys asked for, checks
   there, so a deflate bomb is never inflated past the declared size, and the
   archive's CRC is checked).
 
-Members that are not asked for are never decompressed. Errors are the
+The archive must be a regular file (a FIFO or a device is refused before anything is
+read). Its zip directory is checked before any member is inflated: no duplicate names, no
+encrypted member or compression other than stored and deflated, every member inside the
+file and declaring no more bytes than its compressed size can give. Members that are not
+asked for are never decompressed. Errors are the
 reader's ``error`` class (a ``ValueError``), naming the file, the key and the
 limit. Used by the model loader (:mod:`actionkit.body.smpl_io`), the clip files
 (:mod:`actionkit.motion.clip`) and the result cache (:mod:`actionkit.cache`).
@@ -23,20 +27,66 @@ limit. Used by the model loader (:mod:`actionkit.body.smpl_io`), the clip files
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 import errno
 import math
+import os
+import stat
+import struct
+import tokenize
 import zipfile
+import zlib
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["MAX_ARRAY_BYTES", "NUMERIC_KINDS", "ArrayHeader", "NpzFormatError", "NpzReader"]
+__all__ = ["MAX_ARRAY_BYTES", "NUMERIC_KINDS", "ArrayHeader", "NpzFormatError", "NpzReader",
+           "open_regular"]
 
 MAX_ARRAY_BYTES = 2**31  # 2 GiB per array: SMPL-X's posedirs in float64 are 122 MB
 MAX_MEMBERS = 10_000  # an archive of clips holds a few hundred arrays
 NUMERIC_KINDS = frozenset("biufc")  # bool, int, uint, float, complex
 _MAX_HEADER = 10_000  # bytes; NumPy's own default limit for a .npy header
+_MAX_NDIM = 32  # NumPy's own limit is 64; the kit's arrays have at most 5 axes
+_MAX_DEFLATE_RATIO = 1032  # deflate's largest expansion: 258 bytes from 2 bits
+# what zipfile and zlib raise on damaged archives (RuntimeError: an unreadable member)
+_ZIP_ERRORS = (zipfile.BadZipFile, zipfile.LargeZipFile, OSError, EOFError, ValueError,
+               NotImplementedError, RuntimeError, struct.error, zlib.error,
+               OverflowError)  # fmt: skip
+
+
+def _file_kind(mode: int) -> str:
+    for test, name in ((stat.S_ISDIR, "a directory"), (stat.S_ISFIFO, "a FIFO"),
+                       (stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
+                       (stat.S_ISSOCK, "a socket")):  # fmt: skip
+        if test(mode):
+            return name
+    return "not a regular file"
+
+
+def open_regular(path, error: type[ValueError] = ValueError):
+    """``path`` opened for binary reading, refused with ``error`` unless it is a regular file.
+
+    Opened with ``O_NONBLOCK`` and checked with ``fstat`` on the descriptor: a FIFO cannot
+    block the open, and what is checked is what is read (no race with a rename). A missing
+    file raises :class:`FileNotFoundError`.
+    """
+    path = Path(path)
+    flags = os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0) | getattr(os, "O_BINARY", 0)
+    try:
+        fd = os.open(path, flags)
+    except FileNotFoundError:
+        raise FileNotFoundError(errno.ENOENT, "no such file", str(path)) from None
+    except IsADirectoryError:  # where the system refuses to open a directory at all
+        raise error(f"{path}: expected a regular file, got a directory") from None
+    except OSError as err:
+        raise error(f"{path}: could not open it ({err.strerror})") from None
+    mode = os.fstat(fd).st_mode
+    if not stat.S_ISREG(mode):
+        os.close(fd)
+        raise error(f"{path}: expected a regular file, got {_file_kind(mode)}")
+    return os.fdopen(fd, "rb")
 
 
 class NpzFormatError(ValueError):
@@ -75,18 +125,31 @@ class NpzReader:
                  kinds=NUMERIC_KINDS, max_bytes: int = MAX_ARRAY_BYTES):  # fmt: skip
         self.path = Path(path)
         self.error, self.kinds, self.max_bytes = error, frozenset(kinds), max_bytes
-        if not self.path.exists():
-            raise FileNotFoundError(errno.ENOENT, "no such file", str(self.path))
+        fh = open_regular(self.path, error)
+        self.size = os.fstat(fh.fileno()).st_size
         try:
-            self._zip = zipfile.ZipFile(self.path)
-        except (zipfile.BadZipFile, OSError, ValueError, EOFError) as err:
+            self._zip = zipfile.ZipFile(fh)
+        except _ZIP_ERRORS as err:
+            fh.close()
             raise error(
                 f"{self.path}: expected an .npz archive, could not open it ({err})"
             ) from None
+        self._fh = fh
         infos = self._zip.infolist()
-        if len(infos) > MAX_MEMBERS:
-            self._zip.close()
-            raise error(f"{self.path}: holds {len(infos)} members, over the limit of {MAX_MEMBERS}")
+        try:
+            if len(infos) > MAX_MEMBERS:
+                raise error(f"{self.path}: holds {len(infos)} members, over the limit of "
+                            f"{MAX_MEMBERS}")  # fmt: skip
+            seen = collections.Counter(i.filename for i in infos)
+            twice = sorted(name for name, n in seen.items() if n > 1)
+            if twice:
+                raise error(f"{self.path}: {twice[0]}: the archive holds {seen[twice[0]]} members "
+                            f"of this name; expected one")  # fmt: skip
+            for info in infos:
+                self._check_member(info)
+        except BaseException:
+            self.close()
+            raise
         self._members = {
             i.filename[: -len(".npy")]: i for i in infos if i.filename.endswith(".npy")
         }
@@ -100,6 +163,27 @@ class NpzReader:
 
     def close(self) -> None:
         self._zip.close()
+        self._fh.close()
+
+    def _check_member(self, info: zipfile.ZipInfo) -> None:
+        """Refuse what the zip directory declares wrongly, before any member is inflated."""
+        name = info.filename
+        if info.flag_bits & 0x1:
+            raise self.error(f"{self.path}: {name}: an encrypted member; expected plain or "
+                             f"deflated data")  # fmt: skip
+        if info.compress_type not in (zipfile.ZIP_STORED, zipfile.ZIP_DEFLATED):
+            raise self.error(f"{self.path}: {name}: compression method {info.compress_type}; "
+                             f"expected 0 (stored) or 8 (deflated)")  # fmt: skip
+        if info.header_offset + info.compress_size > self.size:
+            raise self.error(f"{self.path}: {name}: declares {info.compress_size} bytes at offset "
+                             f"{info.header_offset}, past the end of the {self.size}-byte "
+                             f"file")  # fmt: skip
+        stored = info.compress_type == zipfile.ZIP_STORED
+        most = info.compress_size if stored else _MAX_DEFLATE_RATIO * info.compress_size + 1024
+        if info.file_size > most:
+            raise self.error(f"{self.path}: {name}: declares {info.file_size} bytes from "
+                             f"{info.compress_size} {'stored' if stored else 'deflated'} ones, "
+                             f"more than that method can give")  # fmt: skip
 
     @property
     def keys(self) -> list[str]:
@@ -121,7 +205,7 @@ class NpzReader:
         try:
             with self._zip.open(self._members[key]) as fh:
                 head = self._read_header(fh, key)
-        except (zipfile.BadZipFile, OSError, EOFError, ValueError) as err:
+        except _ZIP_ERRORS as err:
             if isinstance(err, self.error) and str(self.path) in str(err):
                 raise
             raise self._fail(key, f"could not read the array header ({err})") from None
@@ -131,12 +215,19 @@ class NpzReader:
     def _read_header(self, fh, key: str) -> ArrayHeader:
         fmt = np.lib.format
         version = fmt.read_magic(fh)
-        if version == (1, 0):
-            shape, fortran, dtype = fmt.read_array_header_1_0(fh, max_header_size=_MAX_HEADER)
-        elif version == (2, 0):
-            shape, fortran, dtype = fmt.read_array_header_2_0(fh, max_header_size=_MAX_HEADER)
-        else:  # 3.0 only adds utf-8 field names: structured dtypes, refused anyway
+        if version not in ((1, 0), (2, 0)):  # 3.0 only adds utf-8 field names: structured
             raise self._fail(key, f"expected .npy format 1.0 or 2.0, got {version}")
+        read = fmt.read_array_header_1_0 if version == (1, 0) else fmt.read_array_header_2_0
+        try:  # the header is a Python literal: malformed text fails in the parser's own ways
+            shape, fortran, dtype = read(fh, max_header_size=_MAX_HEADER)
+        except (SyntaxError, tokenize.TokenError, TypeError, ValueError, OverflowError,
+                RecursionError, MemoryError, KeyError, IndexError,
+                AttributeError) as err:  # fmt: skip
+            raise self._fail(key, f"malformed .npy header ({type(err).__name__}: "
+                                  f"{str(err)[:120]})") from None  # fmt: skip
+        if len(shape) > _MAX_NDIM or any(n < 0 for n in shape):
+            raise self._fail(key, f"declares shape {tuple(shape)[:8]}; expected at most "
+                                  f"{_MAX_NDIM} sizes, none negative")  # fmt: skip
         if dtype.hasobject or dtype.kind not in self.kinds or dtype.fields is not None:
             raise self._fail(
                 key,
@@ -160,7 +251,11 @@ class NpzReader:
     def read(self, key: str) -> np.ndarray:
         """The array ``key``: header checked first, exactly its bytes read."""
         head = self.header(key)
-        out = np.empty(head.shape, head.dtype, order="F" if head.fortran_order else "C")
+        try:
+            out = np.empty(head.shape, head.dtype, order="F" if head.fortran_order else "C")
+        except MemoryError:
+            raise self._fail(key, f"could not allocate the {head.nbytes} bytes its header "
+                                  f"declares") from None  # fmt: skip
         try:
             with self._zip.open(self._members[key]) as fh:
                 self._read_header(fh, key)  # skip past it, checked again
@@ -172,7 +267,7 @@ class NpzReader:
                     )
                 if fh.read(1):  # also makes zipfile check the member's CRC
                     raise self._fail(key, "holds more data than its header declares")
-        except (zipfile.BadZipFile, OSError, EOFError, ValueError) as err:
+        except _ZIP_ERRORS as err:
             if isinstance(err, self.error) and str(self.path) in str(err):
                 raise
             raise self._fail(key, f"could not read the array ({err})") from None

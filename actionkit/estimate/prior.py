@@ -70,7 +70,7 @@ FORMAT = "actionkit-pose-prior-v1"
 # readers and writers of this module's files: out of every fingerprint (actionkit.cache)
 FILE_IO = ("PriorFormatError", "PriorConfig.from_json", "FitInfo.from_json",
            "PosePrior.to_arrays", "PosePrior.from_arrays", "PosePrior.save", "_checked",
-           "load_prior")
+           "_header_spec", "_check_header", "load_prior")
 PRIOR_SEED = 0  # the key of the cached priors' subsampling and initialisation
 _LOG_2PI = math.log(2.0 * math.pi)
 
@@ -277,13 +277,8 @@ class PosePrior:
     def from_arrays(cls, arrays: Mapping, where: str = "prior") -> PosePrior:
         """The inverse of :meth:`to_arrays`; checks every key, shape and value first."""
         header = arrays.get("header")
-        if not isinstance(header, Mapping) or header.get("format") != FORMAT:
-            raise PriorFormatError(f"{where}: header: not a pose prior (no {FORMAT!r} format)")
-        c, d = header.get("components"), header.get("dim")
-        for key, value in (("components", c), ("dim", d)):
-            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
-                raise PriorFormatError(f"{where}: header.{key}: expected an int >= 1, "
-                                       f"got {value!r}")  # fmt: skip
+        _check_header(header, where)
+        c, d = header["components"], header["dim"]
         try:
             info = None if header.get("info") is None else FitInfo.from_json(header["info"])
         except (KeyError, TypeError, ValueError) as err:
@@ -347,24 +342,49 @@ class FactoredPrior(NamedTuple):
 
 def _checked(arrays, key, shape, where) -> np.ndarray:
     """``arrays[key]`` as float32, or :class:`PriorFormatError` naming the key."""
+    from .._io import as_float32
+
     if key not in arrays:
         raise PriorFormatError(f"{where}: {key}: missing")
     a = np.asarray(arrays[key])
     if a.shape != tuple(shape):
         raise PriorFormatError(f"{where}: {key}: expected shape {list(shape)}, got {list(a.shape)}")
-    if a.dtype.kind != "f":
-        raise PriorFormatError(f"{where}: {key}: expected floats, got dtype {a.dtype}")
-    if not np.isfinite(a).all():
-        raise PriorFormatError(f"{where}: {key}: expected finite values, got NaN or inf")
-    return a.astype(np.float32)
+    return as_float32(a, f"{where}: {key}", PriorFormatError)
+
+
+def _header_spec():
+    """The layout of a prior file's header (:mod:`actionkit.schema`): sizes bounded well
+    above any fit the kit makes (8 components of 69 or 72 values)."""
+    from .. import schema as S
+
+    config = S.dataclass_spec(PriorConfig, {
+        "components": S.Int(1, 1000), "iterations": S.Int(0, 10**6), "reg": S.Num(0, 1e6),
+        "tol": S.Num(0, 1e6), "max_frames": S.Opt(S.Int(1, 10**9))})  # fmt: skip
+    info = S.dataclass_spec(FitInfo, {
+        "frames": S.Int(0, 10**9), "total_frames": S.Int(0, 10**9),
+        "iterations": S.Int(0, 10**6), "name": S.Str(200), "config": config})  # fmt: skip
+    return S.Obj({"format": S.Str(choices=(FORMAT,)), "components": S.Int(1, 1000),
+                  "dim": S.Int(1, 10_000), "info": S.Opt(info)})  # fmt: skip
 
 
 def load_prior(path) -> PosePrior:
     """Read a prior written by :meth:`PosePrior.save`; :class:`PriorFormatError` otherwise."""
     from .._io import load_npz_with_header
 
-    arrays = load_npz_with_header(path, error=PriorFormatError, what="pose prior")
+    def keys(header):  # the header is checked before any array is read
+        _check_header(header, str(path))
+        return ("weights", "means", "covariances")
+
+    arrays = load_npz_with_header(path, error=PriorFormatError, what="pose prior", keys=keys)
     return PosePrior.from_arrays(arrays, where=str(path))
+
+
+def _check_header(header, where: str) -> None:
+    from ..schema import check
+
+    if not isinstance(header, Mapping) or header.get("format") != FORMAT:
+        raise PriorFormatError(f"{where}: header: not a pose prior (no {FORMAT!r} format)")
+    check(dict(header), _header_spec(), where=where, error=PriorFormatError, path="header")
 
 
 # --- fitting: k-means++ and EM ------------------------------------------------------------

@@ -195,13 +195,10 @@ def write_shown(path, shown: dict, fingerprint: str) -> Path:
 def read_shown(path) -> tuple[str, dict]:
     """``(fingerprint, shown)`` of a file :func:`write_shown` wrote; a ValueError names the
     file and the key."""
-    import json
+    from .._io import read_json_file
 
     path = Path(path)
-    try:
-        doc = json.loads(path.read_text(encoding="utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as err:
-        raise ValueError(f"{path}: not a UTF-8 JSON document ({type(err).__name__})") from None
+    doc = read_json_file(path)  # a regular file of strict UTF-8 JSON, bounded
     if not isinstance(doc, dict) or doc.get("format") != SHOWN_FORMAT:
         raise ValueError(f"{path}: format: expected {SHOWN_FORMAT!r}")
     if not isinstance(doc.get("shown"), dict) or not isinstance(doc.get("fingerprint"), str):

@@ -158,10 +158,9 @@ def write(path, shown: dict, fingerprints: dict) -> Path:
 def read(path) -> tuple[dict, dict]:
     """``(meta, shown)`` from a file :func:`write` wrote; ``ValueError`` naming the file
     when it is not one."""
-    try:
-        doc = json.loads(Path(path).read_text(encoding="utf-8"))
-    except json.JSONDecodeError as e:
-        raise ValueError(f"{path}: not JSON ({e.msg}, line {e.lineno})") from None
+    from .._io import read_json_file
+
+    doc = read_json_file(path)  # a regular file of strict UTF-8 JSON, bounded
     if not isinstance(doc, dict) or doc.get("format") != FORMAT:
         got = doc.get("format") if isinstance(doc, dict) else type(doc).__name__
         raise ValueError(f"{path}: expected format {FORMAT!r}, got {got!r}")

@@ -98,14 +98,53 @@ def library_versions() -> dict[str, str]:
     return out
 
 
+class ManifestError(ValueError):
+    """A figures manifest is not readable, not strict JSON, or not of the manifest's layout."""
+
+
+class ManifestWarning(UserWarning):
+    """A manifest could not be read and is started afresh (its figures are redrawn)."""
+
+
+def _manifest_spec():
+    """The layout of ``MANIFEST.json`` (:mod:`actionkit.schema`)."""
+    from .. import schema as S
+
+    # an entry needs only its id: the rest is what a run measured, each checked when present
+    event = S.Obj({"name": S.Str(200), "key": S.Str(200), "compute_s": S.Opt(S.Num(0, 1e9))})
+    entry = S.Obj({"id": S.Str(200)}, optional={
+        "file": S.Str(200), "function": S.Str(500), "seed": S.Opt(S.Int(0, 2**32 - 1)),
+        "title": S.Str(1000), "wall_time_s": S.Num(0, 1e9), "draw_time_s": S.Num(0, 1e9),
+        "cache": S.List(event, max_len=1000), "sha256": S.Str(64),
+        "versions": S.Dict(S.Str(200), max_len=100)})  # fmt: skip
+    return S.Obj({"figures": S.List(entry, max_len=10_000)},
+                 optional={"generated_by": S.Str(200)})
+
+
+def load_manifest(path) -> dict:
+    """The manifest in ``path``, checked (a regular file of strict UTF-8 JSON, entries of the
+    layout :func:`make_figures` writes); :class:`ManifestError` names the file and the
+    problem, :class:`FileNotFoundError` when there is none."""
+    from .._io import read_json_file
+    from ..schema import check
+
+    doc = read_json_file(path, error=ManifestError, max_bytes=16 * 2**20)
+    return check(doc, _manifest_spec(), where=str(path), error=ManifestError)
+
+
 def read_manifest(out_dir) -> dict:
-    """The manifest in ``out_dir``, or an empty one if missing or unreadable."""
+    """The manifest in ``out_dir``; an empty one when there is none, and, with a
+    :class:`ManifestWarning` saying why, when it cannot be read (its figures are then
+    redrawn and the manifest rewritten)."""
+    import warnings
+
+    path = Path(out_dir) / MANIFEST
     try:
-        manifest = json.loads((Path(out_dir) / MANIFEST).read_text())
-        if isinstance(manifest, dict) and isinstance(manifest.get("figures"), list):
-            return manifest
-    except (OSError, ValueError):
+        return load_manifest(path)
+    except FileNotFoundError:
         pass
+    except (OSError, ManifestError) as err:
+        warnings.warn(f"{str(err)[:300]}; starting a new manifest", ManifestWarning, 2)
     return {"figures": []}
 
 

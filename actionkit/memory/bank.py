@@ -33,7 +33,8 @@ KINDS = ("short", "long")
 FORMAT = "actionkit-memory-bank-v1"
 # readers and writers of this module's files: out of every fingerprint (actionkit.cache)
 FILE_IO = ("BankFormatError", "BankConfig.from_json", "MemoryBank.to_arrays",
-           "MemoryBank.from_arrays", "MemoryBank.save", "_checked", "load_bank")
+           "MemoryBank.from_arrays", "MemoryBank.save", "_checked", "_header_spec",
+           "_check_header", "_array_keys", "load_bank")
 
 
 class BankFormatError(ValueError):
@@ -187,9 +188,10 @@ class MemoryBank:
     @classmethod
     def from_arrays(cls, arrays: Mapping, where: str = "bank") -> MemoryBank:
         """The inverse of :meth:`to_arrays`; checks every key and shape first."""
+        from .._io import as_float32
+
         header = arrays.get("header")
-        if not isinstance(header, Mapping) or header.get("format") != FORMAT:
-            raise BankFormatError(f"{where}: not a memory bank (no {FORMAT!r} header)")
+        _check_header(header, where)
         try:
             config = BankConfig.from_json(header["config"])
             classes = tuple(str(c) for c in header["classes"])
@@ -201,6 +203,7 @@ class MemoryBank:
         kinds = {}
         for kind in KINDS:
             items = _checked(arrays, f"{kind}_items", (None, dt, POSE_SIZE), "f", where)
+            items = as_float32(items, f"{where}: {kind}_items", BankFormatError)
             n = items.shape[0]
             fields = {f: _checked(arrays, f"{kind}_{f}", (n,), "iu", where)
                       for f in ("class", "counts", "clips", "starts")}  # fmt: skip
@@ -245,11 +248,47 @@ def _checked(arrays, key, shape, kinds, where) -> np.ndarray:
     return a
 
 
+def _header_spec():
+    """The layout of a bank file's header (:mod:`actionkit.schema`), sizes bounded well
+    above any bank the kit builds (a few dozen classes, Δt = 8, 1,500 candidates)."""
+    from .. import schema as S
+
+    items = S.dataclass_spec(ItemSpec, {"dt": S.Int(2, 1000), "k": S.Int(2, 1000),
+                                        "stride": S.Int(1, 10**6)})  # fmt: skip
+    config = S.dataclass_spec(BankConfig, {
+        "items": items, "damping": S.Num(0.0, 1.0), "max_iter": S.Int(1, 10**7),
+        "convergence_iter": S.Int(1, 10**7), "min_cluster_fraction": S.Num(0.0, 1.0),
+        "max_items": S.Int(1, 10**6), "dtype": S.Str(choices=("float32", "float64"))})  # fmt: skip
+    run = S.Obj({"candidates": S.Int(0, 10**9), "total": S.Int(0, 10**9),
+                 "n_iter": S.Int(0, 10**7), "converged": S.Bool(), "dropped": S.Int(0, 10**9)})
+    runs = S.List(run, max_len=10_000)
+    return S.Obj({"format": S.Str(choices=(FORMAT,)), "name": S.Str(1000),
+                  "classes": S.List(S.Str(1000), max_len=10_000, min_len=1),
+                  "clip_names": S.List(S.Str(1000)), "config": config,
+                  "runs": S.Obj(dict.fromkeys(KINDS, runs))})  # fmt: skip
+
+
+def _check_header(header, where: str) -> None:
+    from ..schema import check
+
+    if not isinstance(header, Mapping) or header.get("format") != FORMAT:
+        raise BankFormatError(f"{where}: not a memory bank (no {FORMAT!r} header)")
+    check(dict(header), _header_spec(), where=where, error=BankFormatError, path="header")
+
+
+def _array_keys(header, where: str) -> list[str]:
+    """The arrays a bank file holds (its header checked first)."""
+    _check_header(header, where)
+    return [f"{kind}_{field}" for kind in KINDS
+            for field in ("items", "class", "counts", "clips", "starts")]  # fmt: skip
+
+
 def load_bank(path) -> MemoryBank:
     """Read a bank written by :meth:`MemoryBank.save`; :class:`BankFormatError` otherwise."""
     from .._io import load_npz_with_header
 
-    arrays = load_npz_with_header(path, error=BankFormatError, what="memory bank")
+    arrays = load_npz_with_header(path, error=BankFormatError, what="memory bank",
+                                  keys=lambda header: _array_keys(header, str(path)))  # fmt: skip
     return MemoryBank.from_arrays(arrays, where=str(path))
 
 

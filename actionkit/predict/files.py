@@ -40,16 +40,47 @@ class PredictorFormatError(ValueError):
     """Not a predictor file, or a key missing, extra or of the wrong shape."""
 
 
-def predictor_from_arrays(arrays: Mapping, where: str = "predictor") -> M.Predictor:
-    """The inverse of :func:`predictor_to_arrays`, every array checked."""
-    header = arrays.get("header")
-    if not isinstance(header, Mapping) or header.get("format") != FORMAT:
-        raise PredictorFormatError(f"{where}: not a predictor (no {FORMAT!r} header)")
+def config_spec():
+    """The layout of a predictor file's config (:mod:`actionkit.schema`): every width
+    bounded well above the ``full`` preset's (1024 for θ)."""
+    from .. import schema as S
+
+    return S.dataclass_spec(M.PredictorConfig, {
+        "theta_width": S.Int(1, 16_384), "beta_width": S.Int(1, 16_384),
+        "camera_width": S.Int(1, 16_384), "key_width": S.Int(1, 16_384),
+        "temporal": S.Str(choices=M.TEMPORALS), "conv_layers": S.Int(1, 64),
+        "num_classes": S.Int(0, 10_000)})  # fmt: skip
+
+
+def _checked_header(header, where: str) -> M.PredictorConfig:
+    from ..nnx_files import check_header
+
+    check_header(header, format=FORMAT, config_spec=config_spec(), where=where,
+                 error=PredictorFormatError, what="predictor")  # fmt: skip
     try:
-        config = M.PredictorConfig(**header["config"])
+        return M.PredictorConfig(**header["config"])
     except (KeyError, TypeError, ValueError) as err:
         raise PredictorFormatError(f"{where}: header config: malformed ({err})") from None
-    graphdef, abstract = nnx.split(nnx.eval_shape(lambda: M.Predictor(config, rngs=nnx.Rngs(0))))
+
+
+def _build(config: dict) -> M.Predictor:
+    return M.Predictor(M.PredictorConfig(**config), rngs=nnx.Rngs(0))
+
+
+def _layout(config: M.PredictorConfig, where: str):
+    from ..nnx_files import abstract_module
+
+    return abstract_module(_build, config_to_json(config), where=where,
+                           error=PredictorFormatError)  # fmt: skip
+
+
+def predictor_from_arrays(arrays: Mapping, where: str = "predictor",
+                          layout=None) -> M.Predictor:  # fmt: skip
+    """The inverse of :func:`predictor_to_arrays`, every array checked (``layout``: the
+    abstract layout when the caller built it from this header already)."""
+    if layout is None:
+        layout = _layout(_checked_header(arrays.get("header"), where), where)
+    graphdef, abstract = layout
 
     def check(key, a, want):
         if a.shape != tuple(want.shape) or a.dtype.kind not in "fi" or not np.isfinite(a).all():
@@ -72,6 +103,13 @@ def save_predictor(model: M.Predictor, path, info: Mapping | None = None) -> Pat
 def load_predictor(path) -> M.Predictor:
     """Read a file of :func:`save_predictor` (no pickle; checked)."""
     from .._io import load_npz_with_header
+    from ..nnx_files import layout_keys
 
-    arrays = load_npz_with_header(path, error=PredictorFormatError, what="predictor")
-    return predictor_from_arrays(arrays, where=str(path))
+    layout = []
+
+    def keys(header):  # checked, and the layout built abstractly, before any array is read
+        layout.append(_layout(_checked_header(header, str(path)), str(path)))
+        return layout_keys(layout[0][1])
+
+    arrays = load_npz_with_header(path, error=PredictorFormatError, what="predictor", keys=keys)
+    return predictor_from_arrays(arrays, where=str(path), layout=layout[0])

@@ -40,8 +40,8 @@ from ..metrics import TABLE_FRAMES
 
 SCHEMA = "actionkit-predictor-results-v1"
 # readers and writers of this module's files: out of every fingerprint (actionkit.cache)
-FILE_IO = ("_is_int", "_is_value", "check_record", "_json_value", "write_results",
-           "load_results")
+FILE_IO = ("_is_int", "_is_value", "check_record", "_check_ranges", "_json_value",
+           "write_results", "load_results")
 DATASETS = ("synthetic", "cmu")
 PREDICTOR_METRICS = ("pa_mpjpe", "pck")
 # ACTOR's chapter writes its records in the same schema (its horizon: the frames scored)
@@ -117,12 +117,36 @@ def check_record(record, where: str = "record") -> dict:
         )
     for key, (ok, what) in _FIELDS.items():
         if not ok(record[key]):
-            raise ValueError(f"{where}: {key}: expected {what}, got {record[key]!r}")
+            raise ValueError(f"{where}: {key}: expected {what}, got {str(record[key])[:80]!r}")
+    _check_ranges(record, where)
     out = dict(record)
     out["seed"], out["horizon"] = int(out["seed"]), int(out["horizon"])
     out["dtw"] = bool(out["dtw"])
     out["value"] = math.nan if out["value"] is None else float(out["value"])
     return out
+
+
+def _check_ranges(record: Mapping, where: str) -> None:
+    """Each field within what its metric can take: a PCK or an accuracy in [0, 1], an error,
+    FID, diversity or multimodality >= 0; a horizon within what its table scores (the
+    predictor's 1-30 future frames, ACTOR's and the classifiers' sequence lengths); a
+    seed in [0, 2**32); names of at most 200 characters."""
+    metric, value, horizon = record["metric"], record["value"], record["horizon"]
+    fraction = metric in ("pck", "accuracy", "balanced_accuracy")
+    lo, hi = (0.0, 1.0) if fraction else (0.0, 1e9)
+    if value is not None and not math.isnan(value) and not lo <= value <= hi:
+        raise ValueError(f"{where}: value: expected a {metric} in [{lo:g}, {hi:g}], got {value!r}")
+    longest = 30 if metric in PREDICTOR_METRICS + ("mpjpe",) else 10_000
+    if not horizon <= longest:
+        raise ValueError(f"{where}: horizon: expected an int in [1, {longest}] for {metric}, "
+                         f"got {str(horizon)[:40]}")  # fmt: skip
+    if not 0 <= record["seed"] < 2**32:
+        raise ValueError(f"{where}: seed: expected an int in [0, 2**32), "
+                         f"got {str(record['seed'])[:40]}")  # fmt: skip
+    for key in ("table", "method", "config_hash"):
+        if len(record[key]) > 200:
+            raise ValueError(f"{where}: {key}: expected at most 200 characters, "
+                             f"got {len(record[key])}")  # fmt: skip
 
 
 def make_records(values: Mapping[int, float], *, table: str, method: str, dataset: str,
@@ -166,11 +190,24 @@ def load_results(path) -> tuple[dict, list[dict]]:
 
     path = Path(path)
     doc = read_json_document(path, SCHEMA)
+    if set(doc) != {"schema", "meta", "records"}:
+        raise ValueError(f"{path}: expected the keys meta, records, schema, got {sorted(doc)}")
     for key, kind in (("meta", dict), ("records", list)):
         if not isinstance(doc.get(key), kind):
             raise ValueError(f"{path}: {key}: expected a JSON {kind.__name__}, "
                              f"got {type(doc.get(key)).__name__}")  # fmt: skip
-    records = [check_record(r, f"{path}: records[{k}]") for k, r in enumerate(doc["records"])]
+    records, seen = [], {}
+    for k, r in enumerate(doc["records"]):
+        record = check_record(r, f"{path}: records[{k}]")
+        # the same record twice: every key but the value equal (extra keys such as the
+        # split tell records of one group and seed apart)
+        group = json.dumps({k: v for k, v in record.items() if k != "value"}, sort_keys=True)
+        if group in seen:
+            raise ValueError(f"{path}: records[{k}]: the same keys as records[{seen[group]}] "
+                             f"(table, dataset, method, metric, dtw, horizon, seed, and "
+                             f"any others); expected one record of each")  # fmt: skip
+        seen[group] = k
+        records.append(record)
     return doc["meta"], records
 
 
