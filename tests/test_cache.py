@@ -147,8 +147,9 @@ def test_failed_write_leaves_no_entry_and_no_temp_file(tmp_path, monkeypatch):
 
     monkeypatch.setattr(np, "savez", broken_savez)
     compute = Counter()
-    with pytest.raises(OSError, match="disk full"):
-        Cache(tmp_path).get_or_compute("m", {}, compute)
+    with pytest.warns(CacheWarning, match="could not be written.*disk full"):
+        value = Cache(tmp_path).get_or_compute("m", {}, compute)
+    assert value == "result" and compute.calls == 1  # returned, only not stored
     assert entries(tmp_path) == []
     monkeypatch.undo()
     Cache(tmp_path).get_or_compute("m", {}, compute)  # a miss: nothing half-written was kept
@@ -259,10 +260,11 @@ def test_any_unloadable_entry_is_a_recompute_not_an_exception(tmp_path, damage):
         with zipfile.ZipFile(entry, "w") as z:
             for n, data in members.items():
                 z.writestr(n, data)
-    if damage == "directory":
-        with pytest.warns(CacheWarning):
-            with pytest.raises(IsADirectoryError):  # the rewrite then fails loudly, not silently
-                cache.get_or_compute("m", {}, compute)
+    if damage == "directory":  # not readable, and not writable either: a warning for each
+        with pytest.warns(CacheWarning, match="could not be written"):
+            with pytest.warns(CacheWarning, match="corrupt or unreadable"):
+                assert cache.get_or_compute("m", {}, compute)["x"].shape == (3,)
+        assert compute.calls == 2 and entry.is_dir()
         return
     with pytest.warns(CacheWarning):
         assert cache.get_or_compute("m", {}, compute)["x"].shape == (3,)

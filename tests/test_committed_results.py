@@ -220,5 +220,5 @@ def test_estimate_shown_round_trips_exactly_and_refuses_malformed_files(tmp_path
     with pytest.raises(ValueError, match=r"rows\.regressor\.pose: values"):
         C.read_shown(path)
     path.write_bytes(b"\xff\xfe not utf-8")
-    with pytest.raises(ValueError, match="not a UTF-8 JSON document"):
+    with pytest.raises(ValueError, match="expected UTF-8 text, got byte 0xff at offset 0"):
         C.read_shown(path)

@@ -208,7 +208,8 @@ def test_bad_files_are_refused_by_key(fitted, tmp_path):
         "covariances: expected symmetric": (
             {**good, "covariances": good["covariances"] + np.triu(np.ones((69, 69)), 1)}, header),
         "header: not a pose prior": (good, {**header, "format": "actionkit-memory-bank-v1"}),
-        r"header.dim: expected an int >= 1": (good, {**header, "dim": "69"}),
+        r"header.dim: expected an integer in \[1, 10000\], got .69.":
+            (good, {**header, "dim": "69"}),
         "header_json: missing": (good, None),
     }  # fmt: skip
     for i, (message, (arrays, head)) in enumerate(cases.items()):

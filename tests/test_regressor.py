@@ -298,7 +298,7 @@ def test_bad_files_are_refused(trained, tmp_path):
         "finite": ({**good, key: np.full_like(good[key], np.nan)}, header),
         "unexpected keys": ({**good, "state/extra": np.zeros(3, np.float32)}, header),
         "not a pose regressor": (good, {**header, "format": "something-else"}),
-        "header config": (good, {**header, "config": {**header["config"], "width": -1}}),
+        "header.config.width": (good, {**header, "config": {**header["config"], "width": -1}}),
         "header_json: missing": (good, None),
     }
     for message, (arrays, head) in cases.items():
