@@ -215,7 +215,8 @@ def test_aggregate_mean_and_student_t_interval():
 
 
 def test_markdown_table_cells():
-    records = _records([1.0, 2.0, 3.0]) + _records([0.5, 0.6, 0.7], metric="pck", horizons=(1,))
+    records = _records([1.0, 2.0, 3.0]) + _records([-0.5, -0.4, -0.3], metric="pck",
+                                                   horizons=(1,))  # fmt: skip
     rows = tables.aggregate(records)
     md = tables.markdown_table(rows, metric="pa_mpjpe", dtw=False,
                                methods=["constant", "missing"], title="Table 1")  # fmt: skip
@@ -224,8 +225,8 @@ def test_markdown_table_cells():
     assert "| missing | – | – | – | – | – |" in md
     assert "mean ± 95 % CI (Student t, n = 3 seeds)" in md and md.startswith("### Table 1")
     pck = tables.markdown_table(rows, metric="pck", dtw=False, methods=["constant"])
-    # PCK in percent: values 1.5, 1.6, 1.7 (0.5 + horizon 1, ...) -> 160.0 ± 24.8
-    assert f"160.0 ± {100 * 0.1 * T_975_2 / math.sqrt(3):.1f}" in pck
+    # PCK in percent: values 0.5, 0.6, 0.7 (-0.5 + horizon 1, ...) -> 60.0 ± 24.8
+    assert f"60.0 ± {100 * 0.1 * T_975_2 / math.sqrt(3):.1f}" in pck
 
 
 def test_write_load_round_trip_and_bad_files(tmp_path):
