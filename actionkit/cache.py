@@ -46,6 +46,7 @@ from ._io import atomic_open, remove_stale_temporaries
 
 FORMAT = "actionkit-cache-v2"  # v1 entries were pickles; they are never read
 _TREE, _DIGEST = "__tree__", "__sha256__"
+_MEMBER = re.compile(r"a[0-9]{1,9}")  # the arrays of a value, as _encode names them
 
 
 def default_cache_dir() -> Path:
@@ -460,6 +461,12 @@ class Cache:
             from .safe_npz import NpzReader
 
             with NpzReader(path) as npz:
+                # the writer stores a0, a1, ... plus the tree and the checksum, uncompressed:
+                # anything else is refused before a byte of it is inflated
+                odd = [k for k in npz.keys if not (_MEMBER.fullmatch(k) or k in (_TREE, _DIGEST))
+                       or npz.deflated(k)]  # fmt: skip
+                if odd:
+                    raise ValueError(f"members {odd[:3]} are not of this cache's writer")
                 members = npz.read_all()
             digest = members.get(_DIGEST)
             if digest is None or bytes(digest) != _digest(members):

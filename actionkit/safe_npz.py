@@ -193,6 +193,10 @@ class NpzReader:
     def __contains__(self, key) -> bool:
         return key in self._members
 
+    def deflated(self, key: str) -> bool:
+        """Whether member ``key`` is stored deflated (``np.savez_compressed``), not plain."""
+        return self._members[key].compress_type == zipfile.ZIP_DEFLATED
+
     def _fail(self, key: str, what: str):
         return self.error(f"{self.path}: {key}: {what}")
 

@@ -449,3 +449,19 @@ def test_the_manifest_refuses_bad_entries_and_the_runner_starts_afresh(tmp_path)
     path.rename(tmp_path / "MANIFEST.json")
     with pytest.warns(ManifestWarning, match="starting a new manifest"):
         assert read_manifest(tmp_path) == {"figures": []}
+
+
+def test_a_cache_entry_never_inflates_a_member_its_writer_does_not_make(tmp_path):
+    """A deflated or foreign member in an entry is a recompute, with nothing inflated."""
+    cache = Cache(tmp_path / "c")
+    cache.get_or_compute("m", {}, lambda: {"x": np.arange(3)})
+    (entry,) = (tmp_path / "c").rglob("*.npz")
+    for name, method in (("bomb.npy", zipfile.ZIP_STORED), ("a0.npy", zipfile.ZIP_DEFLATED)):
+        members = [(n, d) for n, d in _members(entry) if n != name]
+        with zipfile.ZipFile(entry, "w") as z:
+            for n, d in members:
+                z.writestr(n, d)
+            z.writestr(name, _npy_header("{'descr': '<i8', 'fortran_order': False, "
+                                         "'shape': (3,), }", bytes(24)), method)  # fmt: skip
+        with pytest.warns(CacheWarning, match="not of this cache's writer"):
+            assert cache.get_or_compute("m", {}, lambda: {"x": np.arange(3)})["x"].shape == (3,)
