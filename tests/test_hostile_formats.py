@@ -313,6 +313,12 @@ def test_full_size_configs_pass_their_bounds(tmp_path):
             where="full predictor")  # fmt: skip
     S.check(R.PRESETS["gpu"].to_json(), regressor_files.config_spec(), where="gpu regressor")
     assert len(layout_keys(predictor_files._layout(predictor, "full")[1])) > 10
+    from actionkit.nnx_files import abstract_module
+
+    full_actor = abstract_module(actor_files._build, actor, where="full ACTOR")[1]
+    decoder = "state/decoder/layers/"
+    layers = {k.split("/")[3] for k in layout_keys(full_actor) if k.startswith(decoder)}
+    assert layers == {str(i) for i in range(8)}  # the full preset's 8 decoder layers
     assert len(layout_keys(regressor_files._layout(R.PRESETS["gpu"], "gpu")[1])) > 10
     # every preset of every model, and each bound has headroom above it (x2 at least)
     for name, cfg in PM.PRESETS.items():
