@@ -193,16 +193,31 @@ def load_module(path, *, format: str, build: Callable[[dict], nnx.Module],
     The header is checked (``config_spec``) and the layout built abstractly before any
     array is read; only the layout's arrays are read, and a member outside it is refused.
     """
+    spec = _config_spec(format, config_spec)
+
+    def layout_of(header):
+        check_header(header, format=format, config_spec=spec, where=str(path), error=error)
+        return abstract_module(build, header["config"], where=str(path), error=error)
+
+    arrays, layout = read_model_arrays(path, layout_of, error=error, what=f"{format!r} file")
+    return module_from_arrays(arrays, format=format, build=build, where=str(path), error=error,
+                              layout=layout)  # fmt: skip
+
+
+def read_model_arrays(path, layout_of: Callable, *, error: type[ValueError], what: str):
+    """``(arrays, layout)`` of a model file of :func:`actionkit._io.save_npz_with_header`.
+
+    ``layout_of(header)`` checks the parsed header and returns the ``(graphdef, abstract)``
+    its config builds; it runs before any array is read, and only the layout's arrays are
+    read (any other member is refused by name, never inflated).
+    """
     from ._io import load_npz_with_header
 
-    spec = _config_spec(format, config_spec)
     layout = []
 
     def keys(header):
-        check_header(header, format=format, config_spec=spec, where=str(path), error=error)
-        layout.append(abstract_module(build, header["config"], where=str(path), error=error))
+        layout.append(layout_of(header))
         return layout_keys(layout[0][1])
 
-    arrays = load_npz_with_header(path, error=error, what=f"{format!r} file", keys=keys)
-    return module_from_arrays(arrays, format=format, build=build, where=str(path), error=error,
-                              layout=layout[0])  # fmt: skip
+    arrays = load_npz_with_header(path, error=error, what=what, keys=keys)
+    return arrays, layout[0]

@@ -113,18 +113,13 @@ def save_regressor(regressor: Regressor, path, info: Mapping | None = None) -> P
 def load_regressor(path) -> Regressor:
     """Read a file of :func:`save_regressor` (checked, no pickle; see
     :func:`regressor_from_arrays`); :class:`RegressorFormatError` otherwise."""
-    from .._io import load_npz_with_header
-    from ..nnx_files import layout_keys
+    from ..nnx_files import read_model_arrays
 
-    layout = []
-
-    def keys(header):  # checked, and the layout built abstractly, before any array is read
-        layout.append(_layout(_checked_header(header, str(path)), str(path)))
-        return layout_keys(layout[0][1])
-
-    arrays = load_npz_with_header(path, error=RegressorFormatError, what="pose regressor",
-                                  keys=keys)  # fmt: skip
-    return regressor_from_arrays(arrays, where=str(path), layout=layout[0])
+    # the header checked, and the layout built abstractly, before any array is read
+    arrays, layout = read_model_arrays(
+        path, lambda header: _layout(_checked_header(header, str(path)), str(path)),
+        error=RegressorFormatError, what="pose regressor")  # fmt: skip
+    return regressor_from_arrays(arrays, where=str(path), layout=layout)
 
 
 def regressor_info(path) -> dict:

@@ -213,8 +213,6 @@ class MemoryBank:
             if n and not (fields["clips"].min() >= 0 and fields["clips"].max() < len(clip_names)):
                 raise BankFormatError(f"{where}: {kind}_clips: expected clip indices in "
                                       f"[0, {len(clip_names)})")  # fmt: skip
-            if not np.isfinite(items).all():
-                raise BankFormatError(f"{where}: {kind}_items: expected finite values")
             kind_runs = runs.get(kind) if isinstance(runs, Mapping) else None
             if not isinstance(kind_runs, list) or len(kind_runs) != len(classes):
                 raise BankFormatError(f"{where}: header runs.{kind}: expected one entry per class")

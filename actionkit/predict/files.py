@@ -102,14 +102,10 @@ def save_predictor(model: M.Predictor, path, info: Mapping | None = None) -> Pat
 
 def load_predictor(path) -> M.Predictor:
     """Read a file of :func:`save_predictor` (no pickle; checked)."""
-    from .._io import load_npz_with_header
-    from ..nnx_files import layout_keys
+    from ..nnx_files import read_model_arrays
 
-    layout = []
-
-    def keys(header):  # checked, and the layout built abstractly, before any array is read
-        layout.append(_layout(_checked_header(header, str(path)), str(path)))
-        return layout_keys(layout[0][1])
-
-    arrays = load_npz_with_header(path, error=PredictorFormatError, what="predictor", keys=keys)
-    return predictor_from_arrays(arrays, where=str(path), layout=layout[0])
+    # the header checked, and the layout built abstractly, before any array is read
+    arrays, layout = read_model_arrays(
+        path, lambda header: _layout(_checked_header(header, str(path)), str(path)),
+        error=PredictorFormatError, what="predictor")  # fmt: skip
+    return predictor_from_arrays(arrays, where=str(path), layout=layout)
