@@ -11,6 +11,7 @@ other ending (another exception type: a bug) with its message.
 
 from __future__ import annotations
 
+import importlib
 import io
 import json
 import sys
@@ -142,80 +143,46 @@ def _cache(path):
     path.write_bytes(entry.read_bytes())
 
 
-# --- loaders: each returns normally or raises the format's error --------------------------
+# --- readers: each returns normally or raises the format's error --------------------------
+
+LOADERS = {  # format: (module, reader, the reader's error)
+    "bank": ("actionkit.memory.bank", "load_bank", "BankFormatError"),
+    "prior": ("actionkit.estimate.prior", "load_prior", "PriorFormatError"),
+    "regressor": ("actionkit.estimate.regressor", "load_regressor", "RegressorFormatError"),
+    "predictor": ("actionkit.predict.files", "load_predictor", "PredictorFormatError"),
+    "actor": ("actionkit.actor.files", "load_actor", "ActorFormatError"),
+    "results": ("actionkit.predict.tables", "load_results", "ValueError"),  # names the file
+    "curves": ("actionkit.curves", "load_curves", "ValueError"),
+    "manifest": ("actionkit.figures.runner", "load_manifest", "ManifestError"),
+}
+
+
+def reader(fmt: str):
+    module, name, _ = LOADERS[fmt]
+    return getattr(importlib.import_module(module), name)
+
+
+def error(fmt: str) -> type[ValueError]:
+    module, _, name = LOADERS[fmt]
+    return ValueError if name == "ValueError" else getattr(importlib.import_module(module), name)
 
 
 def _load(fmt: str, path: Path):
-    if fmt == "bank":
-        from actionkit.memory.bank import load_bank
-
-        return load_bank(path)
-    if fmt == "prior":
-        from actionkit.estimate.prior import load_prior
-
-        return load_prior(path)
-    if fmt == "regressor":
-        from actionkit.estimate import regressor as R
-
-        R.regressor_info(path)
-        return R.load_regressor(path)
-    if fmt == "predictor":
-        from actionkit.predict.files import load_predictor
-
-        return load_predictor(path)
-    if fmt == "actor":
-        from actionkit.actor.files import load_actor
-
-        return load_actor(path)
-    if fmt == "results":
-        from actionkit.predict.tables import load_results
-
-        return load_results(path)
-    if fmt == "curves":
-        from actionkit.curves import load_curves
-
-        return load_curves(path)
-    if fmt == "manifest":
-        from actionkit.figures.runner import load_manifest
-
-        return load_manifest(path)
     if fmt == "cache":  # never an exception: a warning and a miss
         from actionkit.cache import Cache
 
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             return Cache(path.parent)._load(path)
-    raise ValueError(f"format: unknown {fmt!r}")
+    if fmt == "regressor":  # its header-only reader too
+        from actionkit.estimate.regressor import regressor_info
+
+        regressor_info(path)
+    return reader(fmt)(path)
 
 
 def _errors(fmt: str) -> tuple[type, ...]:
-    if fmt == "cache":
-        return ()
-    if fmt == "bank":
-        from actionkit.memory.bank import BankFormatError
-
-        return (BankFormatError,)
-    if fmt == "prior":
-        from actionkit.estimate.prior import PriorFormatError
-
-        return (PriorFormatError,)
-    if fmt == "regressor":
-        from actionkit.estimate.regressor import RegressorFormatError
-
-        return (RegressorFormatError,)
-    if fmt == "predictor":
-        from actionkit.predict.files import PredictorFormatError
-
-        return (PredictorFormatError,)
-    if fmt == "actor":
-        from actionkit.actor.files import ActorFormatError
-
-        return (ActorFormatError,)
-    if fmt == "manifest":
-        from actionkit.figures.runner import ManifestError
-
-        return (ManifestError,)
-    return (ValueError,)  # results and curves: ValueErrors naming the file
+    return () if fmt == "cache" else (error(fmt),)
 
 
 WRITERS = {"bank": _bank, "prior": _prior, "regressor": _regressor, "predictor": _predictor,

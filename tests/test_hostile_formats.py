@@ -15,7 +15,7 @@ import zipfile
 import numpy as np
 import pytest
 from isolation import run_isolated
-from mutants import WRITERS
+from mutants import LOADERS, WRITERS, error, reader
 
 from actionkit.cache import Cache, CacheWarning
 from actionkit.estimate import regressor as R
@@ -24,18 +24,8 @@ from actionkit.figures.runner import ManifestError, ManifestWarning, load_manife
 from actionkit.memory.bank import BankFormatError, load_bank
 from actionkit.predict import tables
 
-NPZ_LOADERS = {
-    "bank": ("actionkit.memory.bank", "load_bank", "BankFormatError"),
-    "prior": ("actionkit.estimate.prior", "load_prior", "PriorFormatError"),
-    "regressor": ("actionkit.estimate.regressor", "load_regressor", "RegressorFormatError"),
-    "predictor": ("actionkit.predict.files", "load_predictor", "PredictorFormatError"),
-    "actor": ("actionkit.actor.files", "load_actor", "ActorFormatError"),
-}
-JSON_LOADERS = {
-    "results": ("actionkit.predict.tables", "load_results", "ValueError"),
-    "curves": ("actionkit.curves", "load_curves", "ValueError"),
-    "manifest": ("actionkit.figures.runner", "load_manifest", "ManifestError"),
-}
+NPZ_LOADERS = {k: LOADERS[k] for k in ("bank", "prior", "regressor", "predictor", "actor")}
+JSON_LOADERS = {k: LOADERS[k] for k in ("results", "curves", "manifest")}
 
 
 def _valid(tmp_path, fmt):
@@ -79,13 +69,7 @@ def _with_header(path, edit):
 
 
 def _load(fmt, path):
-    module, fn, _ = {**NPZ_LOADERS, **JSON_LOADERS}[fmt]
-    return getattr(__import__(module, fromlist=[fn]), fn)(path)
-
-
-def _error(fmt):
-    module, _, err = {**NPZ_LOADERS, **JSON_LOADERS}[fmt]
-    return ValueError if err == "ValueError" else getattr(__import__(module, fromlist=[err]), err)
+    return reader(fmt)(path)
 
 
 # --- the shared .npz reader ------------------------------------------------------------------
@@ -107,7 +91,7 @@ def _patch_flags(data: bytes, flag: int) -> bytes:
 def test_an_encrypted_member_is_refused_by_name(tmp_path, fmt):
     path = _valid(tmp_path, fmt)
     path.write_bytes(_patch_flags(path.read_bytes(), 0x1))
-    with pytest.raises(_error(fmt), match="an encrypted member"):
+    with pytest.raises(error(fmt), match="an encrypted member"):
         _load(fmt, path)
 
 
@@ -212,7 +196,7 @@ def test_float64_values_beyond_float32_are_refused_not_cast_to_inf(tmp_path, fmt
     a = np.lib.format.read_array(io.BytesIO(members[f"{key}.npy"])).astype(np.float64)
     a.flat[0] = 1e300
     _replace_array(path, key, a)
-    with pytest.raises(_error(fmt), match="float32|range"):
+    with pytest.raises(error(fmt), match="float32|range"):
         _load(fmt, path)
 
 
@@ -250,7 +234,7 @@ def test_bad_json_headers_are_refused_naming_the_key(tmp_path, fmt, case):
         "a missing key": lambda h: {k: v for k, v in h.items() if k != keys[0]},
     }[case]
     _with_header(path, edit)
-    with pytest.raises(_error(fmt)) as err:
+    with pytest.raises(error(fmt)) as err:
         _load(fmt, path)
     message = str(err.value)
     assert str(path) in message
@@ -409,7 +393,7 @@ def test_the_cache_recomputes_over_what_is_not_an_entry(tmp_path, kind):
 def test_bad_text_is_refused_naming_the_file(tmp_path, fmt, content, fragment):
     path = tmp_path / "doc.json"
     path.write_bytes(content)
-    with pytest.raises(_error(fmt), match=fragment) as err:
+    with pytest.raises(error(fmt), match=fragment) as err:
         _load(fmt, path)
     assert str(path) in str(err.value)
 
