@@ -1,5 +1,7 @@
-"""The memory-guided predictor at a preset: training steps/s, predicted windows/s, and the
-step's FLOPs against this machine's matmul roofline, all measured in this process.
+"""The memory-guided predictor at a preset: stage-2 training steps/s against the reference
+step (``reference_predictor.py``: the kit's step before its speed-ups), predicted
+windows/s, and the step's FLOPs against this machine's matmul roofline, all measured in
+this process.
 
     .venv/bin/python benchmarks/bench_predictor.py                  # default preset
     .venv/bin/python benchmarks/bench_predictor.py --preset tiny    # quick
@@ -7,7 +9,9 @@ step's FLOPs against this machine's matmul roofline, all measured in this proces
 Inputs are random windows of the real shapes (15 + 30 frames, a bank of 12 classes with
 up to 80 items of each kind), so the numbers need no cache. The roofline is the best
 float32 FLOP/s of a large square matmul here (XLA's own, jitted); the step's FLOP count is
-XLA's cost analysis of the compiled step (forward, backward and update). Their ratio says
+XLA's cost analysis of the compiled step (forward, backward and update). The kit's step,
+one call a step and in training's chunks, and the reference are timed in alternating
+rounds (best of each), since this machine's speed drifts. The FLOP ratio says
 how far from matmul speed the step runs: the LSTM's scan over 44 frames is a chain of
 small matrix products, which no CPU runs at peak.
 """
@@ -21,6 +25,7 @@ import time
 import jax
 import jax.numpy as jnp
 import numpy as np
+import reference_predictor as REF
 from flax import nnx
 from timing import best_time, matmul_roofline
 
@@ -51,7 +56,8 @@ def random_windows(key, n: int, classes: int = 12) -> Windows:
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--preset", default="default", choices=list(M.PRESETS))
-    parser.add_argument("--steps", type=int, default=50)
+    parser.add_argument("--steps", type=int, default=50, help="steps a round, per variant")
+    parser.add_argument("--rounds", type=int, default=3, help="rounds, each variant timed once")
     args = parser.parse_args()
     config, train_cfg = M.PRESETS[args.preset], T.TRAIN_PRESETS[args.preset]
     train_cfg = dataclasses.replace(train_cfg, action_loss=False)
@@ -62,39 +68,60 @@ def main():
     bank = T.BankArrays(items, mask, items, mask)
     poses = np.asarray(0.3 * jax.random.normal(jax.random.key(3), (2000, 72)), np.float32)
     prior, _ = fit_prior(poses, jax.random.key(4), PriorConfig.tiny())
+    unfactored = T.replicate(T.Frozen(joint_basis(load_body()), bank, prior, None))
     frozen = T.replicate(T.prepared(T.Frozen(joint_basis(load_body()), bank, prior, None)))
 
     model = M.init_predictor(config, jax.random.key(0), batch_axis=T.AXIS)
     graphdef, params, rest = nnx.split(model, nnx.Param, ...)
     tx = T.make_optimizer(train_cfg, 2, 100)
-    state = T.replicate(T.TrainState(params, rest, tx.init(params)))
+    # a copy each time: every step donates its state
+    fresh = lambda: T.replicate(jax.tree.map(  # noqa: E731
+        jnp.copy, T.TrainState(params, rest, tx.init(params))))
     batch = T.shard_batch(jax.tree.map(jnp.asarray, T.make_batch(windows, np.arange(bs))))
     weights = tuple(sorted(train_cfg.weight.items()))
     kw = dict(graphdef=graphdef, tx=tx, weights=weights, stage=2)
-    compiled = T.train_step.lower(state, batch, frozen, **kw).compile()
+    compiled = T.train_step.lower(fresh(), batch, frozen, **kw).compile()
     cost = compiled.cost_analysis()
     cost = cost[0] if isinstance(cost, list | tuple) else cost
     flops = float(cost.get("flops", float("nan")))
-    state, terms = T.train_step(state, batch, frozen, **kw)  # the first run compiles
-    jax.block_until_ready(terms)
-    t = time.perf_counter()
-    for _ in range(args.steps):
-        state, terms = T.train_step(state, batch, frozen, **kw)
-    jax.block_until_ready(terms)
-    step_s = (time.perf_counter() - t) / args.steps
 
     chunk = 25  # what training runs: chunks of steps in one call
-    rows = np.broadcast_to(np.arange(bs), (chunk, bs))
-    batches = T.stack_batches(windows, rows)
+    batches = T.stack_batches(windows, np.broadcast_to(np.arange(bs), (chunk, bs)))
     active = np.ones(chunk, bool)
-    state, terms = T.train_steps(state, batches, active, frozen, **kw)  # compiles
-    jax.block_until_ready(terms)
     calls = max(1, args.steps // chunk)
-    t = time.perf_counter()
-    for _ in range(calls):
-        state, terms = T.train_steps(state, batches, active, frozen, **kw)
-    jax.block_until_ready(terms)
-    chunk_s = (time.perf_counter() - t) / (calls * chunk)
+    reference = REF.compile_step(fresh(), batch, unfactored, **kw)
+
+    def one_call(state):
+        for _ in range(calls * chunk):
+            state, terms = T.train_step(state, batch, frozen, **kw)
+        return state, terms
+
+    def chunked(state):
+        for _ in range(calls):
+            state, terms = T.train_steps(state, batches, active, frozen, **kw)
+        return state, terms
+
+    def ref(state):
+        for _ in range(calls * chunk):
+            state, terms = reference(state, batch, unfactored)
+        return state, terms
+
+    # the same loss on the same batch from the same state: the reference computes what the
+    # kit does (float32 round-off apart), so the ratio compares two ways of one step
+    same = [float(T.train_step(fresh(), batch, frozen, **kw)[1]["loss"].ravel()[0]),
+            float(reference(fresh(), batch, unfactored)[1]["loss"].ravel()[0])]
+    # alternate the three, best of rounds: this VM's speed drifts by 2x within minutes
+    runs = {"one": one_call, "chunked": chunked, "reference": ref}
+    states = {name: f(fresh())[0] for name, f in runs.items()}  # compiles and warms
+    best = dict.fromkeys(runs, np.inf)
+    for _ in range(args.rounds):
+        for name, f in runs.items():
+            t = time.perf_counter()
+            states[name], terms = f(states[name])
+            jax.block_until_ready(terms)
+            best[name] = min(best[name], (time.perf_counter() - t) / (calls * chunk))
+    step_s, chunk_s, ref_s = best["one"], best["chunked"], best["reference"]
+    state = states["chunked"]
 
     trained = nnx.merge(graphdef, state.params, state.rest)
     predict_s = best_time(
@@ -107,9 +134,12 @@ def main():
         f"{config.camera_width}, C_k = C_v = {config.key_width}, batch {bs}, "
         f"{len(jax.local_devices())} device(s): {jax.devices()[0].device_kind}"
     )
-    print(f"training, one call a step: {1 / step_s:8.2f} steps/s  ({bs / step_s:8.0f} windows/s)")
-    print(f"training, {chunk} steps a call (as train_predictor): {1 / chunk_s:8.2f} steps/s  "
-          f"({bs / chunk_s:8.0f} windows/s)")
+    print(f"loss on one batch from one state: kit {same[0]:.6g}, reference {same[1]:.6g}")
+    print(f"stage-2 training, reference step (before the speed-ups): {1 / ref_s:8.2f} steps/s")
+    print(f"stage-2 training, one call a step: {1 / step_s:8.2f} steps/s = "
+          f"{ref_s / step_s:.2f}x the reference")
+    print(f"stage-2 training, {chunk} steps a call (as train_predictor): {1 / chunk_s:8.2f} "
+          f"steps/s = {ref_s / chunk_s:.2f}x the reference ({bs / chunk_s:8.0f} windows/s)")
     print(f"prediction: {len(windows) / predict_s:8.0f} windows/s (eval mode, 30 future frames)")
     print(f"step FLOPs (XLA cost analysis): {flops / 1e9:8.3f} GFLOP")
     print(
