@@ -169,6 +169,17 @@ def test_committed_actor_results_match_main(dataset):
         assert A.committed_sides() is not None, "actor_sides_synthetic.json is stale"
 
 
+@pytest.mark.parametrize("dataset", ("synthetic", "cmu"))
+def test_actor_cap_is_at_least_three_times_every_stop(dataset):
+    """Every committed ACTOR run stopped on its criterion, at most a third of the way to the
+    cap its records name: a run near the cap could have been cut short by it."""
+    meta, _ = tables.load_results(RESULTS / f"actor_sweep_{dataset}.json")
+    cap, runs = meta["train"]["steps"], meta["runs"]
+    assert runs and all(r["converged"] for r in runs)
+    latest = max(r["steps"] for r in runs)
+    assert 3 * latest <= cap, f"{dataset}: a run stopped at {latest} steps, the cap is {cap}"
+
+
 def _curve_name(run: dict) -> str:
     from actionkit.actor import experiments as X
 

@@ -106,18 +106,13 @@ def save_model(model, dataset: str, preset: str = "default", folder=None) -> Pat
 def committed_model(dataset: str, preset: str = "default", folder=None):
     """The committed samples model of ``dataset`` when its fingerprint is current, else
     ``None`` (missing, stale or unreadable)."""
-    from flax import nnx
-
-    from ..nnx_files import load_module
-    from . import model as M
-    from . import train as T
+    from .files import load_actor_with_header
 
     path = model_file(dataset, folder)
     if not path.is_file():
         return None
     try:
-        model, header = load_module(path, format=T.FORMAT,
-                                    build=lambda c: M.Actor(M.ActorConfig(**c), rngs=nnx.Rngs(0)))
+        model, header = load_actor_with_header(path)
     except (OSError, ValueError):
         return None
     info = header.get("info") or {}

@@ -69,10 +69,16 @@ def save_actor(model: M.Actor, path, info: Mapping | None = None) -> Path:
 
 def load_actor(path) -> M.Actor:
     """Read a file of :func:`save_actor` (no pickle; every array checked)."""
+    return load_actor_with_header(path)[0]
+
+
+def load_actor_with_header(path) -> tuple[M.Actor, dict]:
+    """``(model, header)`` of a file of :func:`save_actor`: the header's ``info`` says what
+    the model was trained from (the committed samples model's fingerprint)."""
     from ..nnx_files import load_module
 
     return load_module(path, format=_format(), build=_build, error=ActorFormatError,
-                       config_spec=config_spec())[0]  # fmt: skip
+                       config_spec=config_spec())  # fmt: skip
 
 
 def _register() -> None:

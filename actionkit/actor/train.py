@@ -119,10 +119,11 @@ class TrainConfig:
 # lr 1e-2 at toy scale: measured on synthetic data (32/64/1 layer, no dropout), generated
 # accuracy after 1000 steps was 51 % at 1e-2 and 28 % at 3e-3; the reference's 1e-4 needs
 # its thousands of epochs. ``default`` trains to the validation criterion
-# (:mod:`actionkit.actor.fit`) with a cap of 12,000 steps; ``tiny`` (nbval) trains 60 steps
+# (:mod:`actionkit.actor.fit`) with a cap of 36,000 steps, at least 3x the latest stop seen
+# (11,250 steps, synthetic); ``tiny`` (nbval) trains 60 steps
 TRAIN_PRESETS = {
     "tiny": TrainConfig(steps=60, learning_rate=1e-2, eval_every=60),
-    "default": TrainConfig(steps=12_000, learning_rate=1e-2, eval_every=250, early_stop=True),
+    "default": TrainConfig(steps=36_000, learning_rate=1e-2, eval_every=250, early_stop=True),
     "full": TrainConfig(steps=100_000, learning_rate=1e-4, eval_every=2_000,
                         early_stop=True),  # the reference's rate
 }
