@@ -135,15 +135,26 @@ def main():
     parser.add_argument("--preset", default="default", choices=list(M.PRESETS))
     parser.add_argument("--steps", type=int, default=100,
                         help="kit steps timed for one model (a tenth for eleven)")
+    parser.add_argument("--rounds", type=int, default=2,
+                        help="rounds, each rate timed once a round (best kept)")
     args = parser.parse_args()
     mc = M.preset_config(args.preset, 12, 100)
     tc = T.TRAIN_PRESETS[args.preset]
     motions = random_motions(jax.random.key(0))
     body = B.motion_body(load_body())
-    one_s, one_flops = kit_rate(motions, body, mc, tc, 1, max(1, args.steps // 25))
-    many_s, _ = kit_rate(motions, body, mc, tc, 11, 1, chunk=max(1, args.steps // 10))
-    ref_one_s = reference_rate(motions, body, mc, tc, 1, max(2, args.steps // 5))
-    ref_many_s = reference_rate(motions, body, mc, tc, 11, max(2, args.steps // 25))
+    # the four rates in alternating rounds, best of each: this machine's speed drifts
+    best = dict.fromkeys(("one", "many", "ref_one", "ref_many"), np.inf)
+    for _ in range(args.rounds):
+        one_s, one_flops = kit_rate(motions, body, mc, tc, 1, max(1, args.steps // 25))
+        best["one"] = min(best["one"], one_s)
+        best["many"] = min(best["many"], kit_rate(motions, body, mc, tc, 11, 1,
+                                                  chunk=max(1, args.steps // 10))[0])
+        best["ref_one"] = min(best["ref_one"],
+                              reference_rate(motions, body, mc, tc, 1, max(2, args.steps // 5)))
+        best["ref_many"] = min(best["ref_many"],
+                               reference_rate(motions, body, mc, tc, 11, max(2, args.steps // 25)))
+    one_s, many_s, ref_one_s, ref_many_s = (best[k] for k in ("one", "many", "ref_one",
+                                                              "ref_many"))  # fmt: skip
     model = T.init_actor(mc, jax.random.key(2))
     labels = np.arange(240, dtype=np.int32) % 12
     gen_s = best_time(
