@@ -27,7 +27,7 @@ import reference_actor as REF
 from flax import nnx
 from jax.sharding import NamedSharding
 from jax.sharding import PartitionSpec as P
-from timing import best_time, matmul_roofline
+from timing import best_of_rounds, best_time, matmul_roofline
 
 from actionkit.actor import body as B
 from actionkit.actor import data as D
@@ -142,19 +142,21 @@ def main():
     tc = T.TRAIN_PRESETS[args.preset]
     motions = random_motions(jax.random.key(0))
     body = B.motion_body(load_body())
-    # the four rates in alternating rounds, best of each: this machine's speed drifts
-    best = dict.fromkeys(("one", "many", "ref_one", "ref_many"), np.inf)
-    for _ in range(args.rounds):
-        one_s, one_flops = kit_rate(motions, body, mc, tc, 1, max(1, args.steps // 25))
-        best["one"] = min(best["one"], one_s)
-        best["many"] = min(best["many"], kit_rate(motions, body, mc, tc, 11, 1,
-                                                  chunk=max(1, args.steps // 10))[0])
-        best["ref_one"] = min(best["ref_one"],
-                              reference_rate(motions, body, mc, tc, 1, max(2, args.steps // 5)))
-        best["ref_many"] = min(best["ref_many"],
-                               reference_rate(motions, body, mc, tc, 11, max(2, args.steps // 25)))
+    flops = {}
+
+    def one():
+        seconds, flops["one"] = kit_rate(motions, body, mc, tc, 1, max(1, args.steps // 25))
+        return seconds
+
+    best = best_of_rounds({
+        "one": one,
+        "many": lambda: kit_rate(motions, body, mc, tc, 11, 1, chunk=max(1, args.steps // 10))[0],
+        "ref_one": lambda: reference_rate(motions, body, mc, tc, 1, max(2, args.steps // 5)),
+        "ref_many": lambda: reference_rate(motions, body, mc, tc, 11, max(2, args.steps // 25)),
+    }, args.rounds)  # fmt: skip
     one_s, many_s, ref_one_s, ref_many_s = (best[k] for k in ("one", "many", "ref_one",
                                                               "ref_many"))  # fmt: skip
+    one_flops = flops["one"]
     model = T.init_actor(mc, jax.random.key(2))
     labels = np.arange(240, dtype=np.int32) % 12
     gen_s = best_time(

@@ -27,7 +27,7 @@ import jax.numpy as jnp
 import numpy as np
 import reference_predictor as REF
 from flax import nnx
-from timing import best_time, matmul_roofline
+from timing import best_of_rounds, best_time, matmul_roofline
 
 from actionkit.body.makehuman.build import load_body
 from actionkit.estimate.prior import PriorConfig, fit_prior
@@ -68,8 +68,8 @@ def main():
     bank = T.BankArrays(items, mask, items, mask)
     poses = np.asarray(0.3 * jax.random.normal(jax.random.key(3), (2000, 72)), np.float32)
     prior, _ = fit_prior(poses, jax.random.key(4), PriorConfig.tiny())
-    unfactored = T.replicate(T.Frozen(joint_basis(load_body()), bank, prior, None))
-    frozen = T.replicate(T.prepared(T.Frozen(joint_basis(load_body()), bank, prior, None)))
+    raw = T.Frozen(joint_basis(load_body()), bank, prior, None)
+    unfactored, frozen = T.replicate(raw), T.replicate(T.prepared(raw))
 
     model = M.init_predictor(config, jax.random.key(0), batch_axis=T.AXIS)
     graphdef, params, rest = nnx.split(model, nnx.Param, ...)
@@ -110,16 +110,19 @@ def main():
     # kit does (float32 round-off apart), so the ratio compares two ways of one step
     same = [float(T.train_step(fresh(), batch, frozen, **kw)[1]["loss"].ravel()[0]),
             float(reference(fresh(), batch, unfactored)[1]["loss"].ravel()[0])]
-    # alternate the three, best of rounds: this VM's speed drifts by 2x within minutes
     runs = {"one": one_call, "chunked": chunked, "reference": ref}
     states = {name: f(fresh())[0] for name, f in runs.items()}  # compiles and warms
-    best = dict.fromkeys(runs, np.inf)
-    for _ in range(args.rounds):
-        for name, f in runs.items():
+
+    def timer(name):
+        def seconds_a_step():
             t = time.perf_counter()
-            states[name], terms = f(states[name])
+            states[name], terms = runs[name](states[name])
             jax.block_until_ready(terms)
-            best[name] = min(best[name], (time.perf_counter() - t) / (calls * chunk))
+            return (time.perf_counter() - t) / (calls * chunk)
+
+        return seconds_a_step
+
+    best = best_of_rounds({name: timer(name) for name in runs}, args.rounds)
     step_s, chunk_s, ref_s = best["one"], best["chunked"], best["reference"]
     state = states["chunked"]
 

@@ -7,6 +7,7 @@ The scripts run as ``python benchmarks/bench_*.py``, so this file is importable 
 from __future__ import annotations
 
 import time
+from collections.abc import Callable, Mapping
 
 import jax
 import jax.numpy as jnp
@@ -35,3 +36,14 @@ def matmul_roofline(n: int = 2048) -> float:
     b = jax.random.normal(jax.random.key(1), (n, n), jnp.float32)
     mm = jax.jit(jnp.matmul)
     return 2.0 * n**3 / best_time(lambda: mm(a, b).block_until_ready())
+
+
+def best_of_rounds(timers: Mapping[str, Callable[[], float]], rounds: int) -> dict[str, float]:
+    """Best result of each timer (a call that times something and returns its seconds),
+    the timers run in turn ``rounds`` times: a drift in this machine's speed then reaches
+    every variant alike instead of whichever happened to run during it."""
+    best = dict.fromkeys(timers, float("inf"))
+    for _ in range(rounds):
+        for name, timer in timers.items():
+            best[name] = min(best[name], timer())
+    return best
