@@ -56,6 +56,26 @@ def test_fresh_records_match_the_code_that_computes_them(dataset):
         assert meta.get("stopping") == _stopping(TRAIN_PRESETS[PRESET]), table
 
 
+@pytest.mark.parametrize("dataset", E.DATASETS)
+def test_predictor_cap_is_at_least_three_times_every_stop(dataset):
+    """Every committed predictor run stopped on its criterion, at most a third of the way to
+    the stage-2 cap of the config its records were computed with (main's: the records'
+    fingerprint is main's)."""
+    from actionkit.predict.train import TRAIN_PRESETS
+
+    cap = TRAIN_PRESETS["default"].max_epochs
+    doc = curves.load_curves(RESULTS / f"predictor_curves_{dataset}.json")
+    assert doc["meta"]["fingerprint"] == E.fingerprint(dataset)
+    stops = {}
+    for run in doc["runs"]:
+        assert run["converged"], (run["method"], run["seed"])
+        c = run["curves"]
+        stops[(run["method"], run["seed"])] = float(np.max(c["epoch"][c["stage"] == 2]))
+    latest = max(stops, key=stops.get)
+    assert 3 * stops[latest] <= cap, (
+        f"{dataset}: {latest} stopped after {stops[latest]:g} stage-2 epochs, the cap is {cap:g}")
+
+
 def test_editing_a_loss_constant_makes_the_records_stale(tmp_path):
     """A copy of the package with one loss weight changed computes another fingerprint (its
     records would be stale); rewording a docstring does not."""

@@ -289,6 +289,8 @@ def trained_probs(name: str, data: dict, config: ReportConfig, seed: int, fracti
 
     from ..body import kinematics
     from ..estimate import train as estimate_train
+    from . import action_features
 
     return cache.get_or_compute(f"classifier_report_{DATASET}", settings, compute,
-                                code=[C, augment, E, kinematics, estimate_train])  # fmt: skip
+                                code=[C, action_features, augment, E, kinematics,
+                                      estimate_train])  # fmt: skip

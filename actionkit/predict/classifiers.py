@@ -20,11 +20,11 @@ Both are the same small temporal network over different per-frame features:
 - features    the recogniser: each body joint's rotation as ``R_j - I`` (rotation
               matrices have no branch cut, axis-angle has one at ``π``) and the body's
               tilt, the world's up axis in the root's frame ``R_0^T e_y`` (the heading
-              about Y is left out: it says where the camera stands, not the action)
-              (:func:`pose_features`); the skeleton classifier: the joints minus the root
-              joint of their frame, turned about Y so the first frame's hips point along
-              +X (:func:`skeleton_features`). Either way each frame also gets its change
-              from the frame before, per second (30 fps), so motion is one layer away.
+              about Y is left out: it says where the camera stands, not the action); the
+              skeleton classifier: the joints minus the root joint of their frame, turned
+              about Y so the first frame's hips point along +X. Either way each frame
+              also gets its change from the frame before, per second (30 fps), so motion
+              is one layer away (:mod:`actionkit.predict.action_features`).
 - encoder     per-frame linear layer -> ``layers`` residual blocks
               ``x + conv_k(relu(LayerNorm(x)))`` over time (``'SAME'`` padding) ->
               mean over frames -> LayerNorm -> linear to ``C`` logits
@@ -62,18 +62,20 @@ import numpy as np
 import optax
 from flax import nnx
 
-from ..body.rotations import axis_angle_to_matrix
-from ..body.skeleton import NUM_JOINTS, SMPL_JOINT_NAMES
+from ..body.skeleton import NUM_JOINTS
 from . import augment
+from .action_features import (  # noqa: F401  (the features are reachable from here)
+    FPS,
+    POSE_FEATURES,
+    SKELETON_FEATURES,
+    pose_features,
+    skeleton_features,
+    with_velocity,
+)
 from .augment import mean_shape_joints  # noqa: F401  (the skeleton classifier's joints)
 
 POSE_SIZE = 3 * NUM_JOINTS  # 72: axis-angle θ of one frame
-POSE_FEATURES = 9 * (NUM_JOINTS - 1) + 3  # 210: R_j - I of 23 body joints, the root's tilt
-SKELETON_FEATURES = 3 * NUM_JOINTS  # 72: root-relative joints, heading-aligned
-FPS = 30.0  # frame-to-frame changes are scaled to per-second rates
 CHUNK = 256  # windows per jitted inference call (one compiled shape per T)
-LEFT_HIP = SMPL_JOINT_NAMES.index("left_hip")
-RIGHT_HIP = SMPL_JOINT_NAMES.index("right_hip")
 
 
 # --- config -------------------------------------------------------------------------------
@@ -165,52 +167,6 @@ def resolve_config(config: ClassifierConfig | str) -> ClassifierConfig:
         return CLASSIFIER_PRESETS[config]
     raise ValueError(f"config: expected a ClassifierConfig or one of "
                      f"{sorted(CLASSIFIER_PRESETS)}, got {config!r}")  # fmt: skip
-
-
-# --- features -----------------------------------------------------------------------------
-
-
-def with_velocity(features):
-    """``[..., T, D] -> [..., T, 2 D]``: each frame's features and their change from the
-    frame before, per second (the first frame's change is 0)."""
-    previous = jnp.concatenate([features[..., :1, :], features[..., :-1, :]], axis=-2)
-    return jnp.concatenate([features, FPS * (features - previous)], axis=-1)
-
-
-def pose_features(pose):
-    """The recogniser's per-frame features: ``pose [..., T, 72]`` -> ``[..., T, 210]``.
-
-    ``R_j - I`` of the 23 body joints (207; zero at the rest pose) and the root's tilt
-    ``R_0^T e_y`` (3; row 1 of ``R_0``), which a turn of the whole body about the
-    vertical Y axis leaves unchanged.
-    """
-    lead = pose.shape[:-1]
-    rot = axis_angle_to_matrix(pose.reshape(lead + (NUM_JOINTS, 3)))  # [..., T, 24, 3, 3]
-    body = rot[..., 1:, :, :] - jnp.broadcast_to(jnp.eye(3, dtype=rot.dtype),
-                                                  rot[..., 1:, :, :].shape)  # fmt: skip
-    tilt = rot[..., 0, 1, :]  # [..., T, 3]: (R_0^T e_y)_k = R_0[1, k]
-    return jnp.concatenate([body.reshape(lead + (9 * (NUM_JOINTS - 1),)), tilt], axis=-1)
-
-
-def skeleton_features(joints):
-    """The skeleton classifier's per-frame features: ``joints [..., T, 24, 3]`` ->
-    ``[..., T, 72]``.
-
-    Each frame's joints minus its root joint (so where the body stands does not
-    matter), then every frame turned about Y by one angle per window, the one that
-    points the first frame's hip axis (right hip -> left hip, projected on the ground
-    plane) along +X (so where the body faces does not matter either). Smooth in
-    ``joints`` wherever that hip axis is not vertical.
-    """
-    rel = joints - joints[..., :1, :]  # [..., T, 24, 3], root at 0 in every frame
-    hips = rel[..., 0, LEFT_HIP, :] - rel[..., 0, RIGHT_HIP, :]  # [..., 3], first frame
-    norm = jnp.sqrt(jnp.square(hips[..., 0]) + jnp.square(hips[..., 2]) + 1e-12)
-    c = (hips[..., 0] / norm)[..., None, None]  # [..., 1, 1], cos of the heading
-    s = (hips[..., 2] / norm)[..., None, None]
-    x, y, z = rel[..., 0], rel[..., 1], rel[..., 2]  # [..., T, 24] each
-    # rotation about Y taking (c, s) in the XZ plane to (1, 0): x' = c x + s z, z' = c z - s x
-    turned = jnp.stack([c * x + s * z, y, c * z - s * x], axis=-1)  # [..., T, 24, 3]
-    return turned.reshape(joints.shape[:-2] + (SKELETON_FEATURES,))
 
 
 # --- the networks -------------------------------------------------------------------------

@@ -224,7 +224,8 @@ def context(
         f"predictor_classifiers_{dataset}",
         settings,
         compute,
-        code=[C, __import__("actionkit.predict.data", fromlist=["x"])],
+        code=[C, __import__("actionkit.predict.data", fromlist=["x"]),
+              __import__("actionkit.predict.action_features", fromlist=["x"])],
     )
     skel = C.skeleton_from_arrays(arrays["skeleton"], preset_c, n_cls)
     return {
@@ -359,11 +360,11 @@ def run(
     from ..body import kinematics
     from ..estimate import prior as prior_module
     from ..estimate import train as estimate_train
-    from . import inference, losses
+    from . import action_features, inference, losses
 
     # the step's own modules, those its loss computes with (joints, prior) and prediction
-    code = [M, T, losses, inference, data, evaluate, model, classifiers, kinematics,
-            prior_module, estimate_train]  # fmt: skip
+    code = [M, T, losses, inference, data, evaluate, model, classifiers, action_features,
+            kinematics, prior_module, estimate_train]  # fmt: skip
     return cache.get_or_compute(f"predictor_run_{dataset}_{name}", settings, compute, code=code)
 
 

@@ -19,7 +19,8 @@ on the validation split instead: after every stage-2 epoch it scores the θ-only
 (the predicted θ with the *true* β, so β's partly irreducible error cannot drive the choice)
 of up to :data:`VALIDATION_WINDOWS` validation windows, keeps the parameters of the best
 epoch, and stops once ``patience`` epochs after the rate drop have not improved the best by
-``min_improvement``; the cap, ``max_epochs``, is three times the paper's 30. A run that hits
+``min_improvement``; the cap, ``max_epochs``, is four times the paper's 30, at least 3x the
+latest stop seen (39 epochs, synthetic). A run that hits
 it has not converged (:attr:`Trained.converged`). ``tiny`` (nbval) trains fixed epochs.
 
 **Data parallel.** :func:`train_predictor` places each batch split over the leading
@@ -88,7 +89,7 @@ class TrainConfig:
     Attributes:
       batch_size: windows per step (a multiple of the device count).
       stage1_epochs: epochs of stage 1 (the paper's 6).
-      max_epochs: the cap on stage 2's epochs (three times the paper's 30), or, without
+      max_epochs: the cap on stage 2's epochs (four times the paper's 30), or, without
         ``early_stop``, the epochs it trains.
       drop_epoch: stage-2 epochs at the first rate, 12 (the paper's).
       early_stop: stop stage 2 on the validation criterion (module docstring).
@@ -103,7 +104,7 @@ class TrainConfig:
 
     batch_size: int = 64
     stage1_epochs: float = 6.0
-    max_epochs: float = 90.0
+    max_epochs: float = 120.0
     drop_epoch: float = 12.0
     early_stop: bool = True
     patience: int = 5
