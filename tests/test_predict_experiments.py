@@ -61,3 +61,42 @@ def test_the_interval_check_names_each_slip():
         verdict = exercises.check_interval(lambda x, kw=kwargs: exercises._interval(x, **kw))
         assert verdict.status == "wrong" and phrase in verdict.message, (kwargs, verdict)
     assert exercises.check_interval(lambda x: ...).status == "not done"
+
+
+def test_table_runs_go_variant_by_variant_and_forget_compiles_only_between_variants(
+    monkeypatch,
+):
+    # the seeds of a variant reuse its compiled steps, so nothing may clear them in between
+    import jax
+
+    from actionkit.metrics.errors import TABLE_FRAMES
+    from actionkit.predict import results
+
+    frames = max(TABLE_FRAMES)
+    scores = {m: np.zeros((2, frames)) for m in ("pa_mpjpe", "pck", "pa_mpjpe_dtw", "pck_dtw")}
+    events = []
+
+    def fake_run(dataset, seed, name, preset, *, cache=None, progress=False):
+        events.append(("run", name, seed))
+        return {"scores": scores, "table6": {"true_labels": scores}}
+
+    monkeypatch.setattr(results, "run", fake_run)
+    monkeypatch.setattr(results, "baseline_scores",
+                        lambda *a, **k: dict.fromkeys(experiments.BASELINES, scores))  # fmt: skip
+    monkeypatch.setattr(jax, "clear_caches", lambda: events.append(("clear",)))
+    records = results.table_records("synthetic", "default")
+    assert records["table1"] and records["table6"]
+
+    runs = [e for e in events if e[0] == "run"]
+    expected = [("run", v, s) for v in results.runs_needed("synthetic")
+                for s in experiments.seeds_of(v)]  # fmt: skip
+    assert runs == expected
+    for before, after in zip(events, events[1:]):
+        if before[0] == after[0] == "run":
+            assert before[1] == after[1], f"{before} -> {after} without clearing compiles"
+        if after == ("clear",):
+            assert before[0] == "run"
+    clears = [i for i, e in enumerate(events) if e == ("clear",)]
+    assert len(clears) == len(results.runs_needed("synthetic")) - 1
+    for i in clears:
+        assert events[i - 1][1] != events[i + 1][1]  # only where the variant changes

@@ -21,7 +21,6 @@ LEFT_HIP = SMPL_JOINT_NAMES.index("left_hip")
 RIGHT_HIP = SMPL_JOINT_NAMES.index("right_hip")
 
 
-
 def with_velocity(features):
     """``[..., T, D] -> [..., T, 2 D]``: each frame's features and their change from the
     frame before, per second (the first frame's change is 0)."""

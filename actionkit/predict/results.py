@@ -59,7 +59,10 @@ def table_records(
 
     records = {t: [] for t in (*TABLES, "table6")}
     base = baseline_scores(dataset, preset, cache=cache, progress=progress)
-    jobs = [(s, v) for s in seeds for v in runs_needed(dataset) if s in seeds_of(v, seeds)]
+    # variant by variant: the seeds of one variant share its compiled programs (a run's
+    # compiles, ~1 min, are about half of a short run); each variant starts afresh, as
+    # dozens of compiled steps (11 variants x shapes) exhaust the process's memory maps
+    jobs = [(s, v) for v in runs_needed(dataset) for s in seeds if s in seeds_of(v, seeds)]
     bar = None
     if progress:
         from tqdm.auto import tqdm
@@ -67,9 +70,7 @@ def table_records(
         bar = tqdm(total=len(jobs), desc=f"predictor tables {dataset}", unit="run")
     results = {}
     for i, (seed, name) in enumerate(jobs):
-        if i and jobs[i - 1][0] != seed:
-            # every compiled step stays mapped in memory; dozens of them (11 variants x
-            # shapes) exhaust the process's memory maps, so start each seed afresh
+        if i and jobs[i - 1][1] != name:
             import jax
 
             jax.clear_caches()
